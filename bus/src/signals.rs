@@ -1,0 +1,241 @@
+//! Signal types on the wire.
+//!
+//! Every signal is `#[repr(C)]`, `Copy`, [`ZeroCopySend`], with an explicit versioned type name
+//! so that clients written against the official iceoryx2 C, C++ or Python bindings can join a run:
+//! they declare a struct with the same layout and the same type name. All fields are
+//! little-endian (the host's), naturally aligned, with no implicit padding: every struct is a
+//! sequence of 8-byte fields followed by pairs of 4-byte fields.
+//!
+//! Every sample starts with the same 16-byte header:
+//!
+//! | offset | type | field     | meaning                                                  |
+//! |-------:|------|-----------|----------------------------------------------------------|
+//! | 0      | u64  | `step`    | sample index k the value belongs to (t = k * Ts)         |
+//! | 8      | u64  | `sent_ns` | CLOCK_MONOTONIC at send, ns (one clock for all processes)|
+//!
+//! The per-signal tables below list the fields after the header.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Reference speed v_ref(k), sent by the disturbance ECU (it only depends on time).
+///
+/// | offset | type | field       |
+/// |-------:|------|-------------|
+/// | 16     | f64  | `t_s`       |
+/// | 24     | f64  | `v_ref_mps` |
+///
+/// Size 32 bytes, type name `cosim::Reference/v1`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cosim::Reference/v1")]
+#[repr(C)]
+pub struct Reference {
+    pub step: u64,
+    pub sent_ns: u64,
+    pub t_s: f64,
+    pub v_ref_mps: f64,
+}
+
+/// Environment disturbance d(k): wind (positive = head wind) and road slope (positive = uphill).
+///
+/// | offset | type | field       |
+/// |-------:|------|-------------|
+/// | 16     | f64  | `t_s`       |
+/// | 24     | f64  | `wind_mps`  |
+/// | 32     | f64  | `slope_rad` |
+///
+/// Size 40 bytes, type name `cosim::Disturbance/v1`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cosim::Disturbance/v1")]
+#[repr(C)]
+pub struct Disturbance {
+    pub step: u64,
+    pub sent_ns: u64,
+    pub t_s: f64,
+    pub wind_mps: f64,
+    pub slope_rad: f64,
+}
+
+/// Plant measurement y(k) at t_k, plus the command the plant actually applied over the previous
+/// sample and who sent it (so standby controllers can track the loop).
+///
+/// | offset | type | field                  |
+/// |-------:|------|------------------------|
+/// | 16     | f64  | `t_s`                  |
+/// | 24     | f64  | `v_mps`                |
+/// | 32     | f64  | `a_mps2`               |
+/// | 40     | f64  | `wheel_speed_radps`    |
+/// | 48     | f64  | `x_m`                  |
+/// | 56     | f64  | `soc`                  |
+/// | 64     | f64  | `battery_current_a`    |
+/// | 72     | f64  | `battery_voltage_v`    |
+/// | 80     | f64  | `motor_torque_nm`      |
+/// | 88     | f64  | `brake_torque_nm`      |
+/// | 96     | f64  | `throttle_pct`         |
+/// | 104    | f64  | `brake_pct`            |
+/// | 112    | f64  | `u_applied_pct`        |
+/// | 120    | f64  | `battery_energy_j`     |
+/// | 128    | u32  | `applied_controller`   |
+/// | 132    | u32  | `status`               |
+///
+/// Size 136 bytes, type name `cosim::PlantOutput/v1`. `applied_controller` is the index of the
+/// controller instance (scenario order) whose command was applied, [`NO_CONTROLLER`] before the
+/// first command. `status` is a bit set of [`plant_status`] flags.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cosim::PlantOutput/v1")]
+#[repr(C)]
+pub struct PlantOutput {
+    pub step: u64,
+    pub sent_ns: u64,
+    pub t_s: f64,
+    pub v_mps: f64,
+    pub a_mps2: f64,
+    pub wheel_speed_radps: f64,
+    pub x_m: f64,
+    pub soc: f64,
+    pub battery_current_a: f64,
+    pub battery_voltage_v: f64,
+    pub motor_torque_nm: f64,
+    pub brake_torque_nm: f64,
+    pub throttle_pct: f64,
+    pub brake_pct: f64,
+    pub u_applied_pct: f64,
+    /// Net energy drawn from the battery since the start (regeneration subtracts).
+    pub battery_energy_j: f64,
+    pub applied_controller: u32,
+    pub status: u32,
+}
+
+/// Index meaning "no controller" in [`PlantOutput::applied_controller`].
+pub const NO_CONTROLLER: u32 = u32::MAX;
+
+/// Flags of [`PlantOutput::status`].
+pub mod plant_status {
+    /// The command for this sample missed its deadline; the previous one was held.
+    pub const HELD: u32 = 1 << 0;
+    /// The plant is in safe stop (full brake) after a fault.
+    pub const SAFE_STOP: u32 = 1 << 1;
+    /// The command of this sample was rejected (NaN, infinite or out of range).
+    pub const REJECTED: u32 = 1 << 2;
+}
+
+/// Controller command u(k) in percent of full pedal (positive accelerator, negative brake) and
+/// the gains that produced it.
+///
+/// | offset | type | field        |
+/// |-------:|------|--------------|
+/// | 16     | f64  | `u_pct`      |
+/// | 24     | f64  | `kp`         |
+/// | 32     | f64  | `ki`         |
+/// | 40     | f64  | `kd`         |
+/// | 48     | u32  | `controller` |
+/// | 52     | u32  | `status`     |
+///
+/// Size 56 bytes, type name `cosim::Command/v1`. `controller` is the sender's instance index.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cosim::Command/v1")]
+#[repr(C)]
+pub struct Command {
+    pub step: u64,
+    pub sent_ns: u64,
+    pub u_pct: f64,
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    pub controller: u32,
+    pub status: u32,
+}
+
+/// Supervisor to ECUs: start, stop, swap the active controller at a step.
+///
+/// | offset | type | field               |
+/// |-------:|------|---------------------|
+/// | 16     | u64  | `swap_at_step`      |
+/// | 24     | u32  | `kind`              |
+/// | 28     | u32  | `active_controller` |
+///
+/// Size 32 bytes, type name `cosim::RunControl/v1`. `kind` is one of [`run_control`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cosim::RunControl/v1")]
+#[repr(C)]
+pub struct RunControl {
+    pub step: u64,
+    pub sent_ns: u64,
+    pub swap_at_step: u64,
+    pub kind: u32,
+    pub active_controller: u32,
+}
+
+/// Values of [`RunControl::kind`].
+pub mod run_control {
+    pub const START: u32 = 1;
+    pub const STOP: u32 = 2;
+    pub const SWAP: u32 = 3;
+}
+
+/// Liveness beacon every ECU sends.
+///
+/// | offset | type | field |
+/// |-------:|------|-------|
+/// | 16     | u32  | `ecu` |
+/// | 20     | u32  | `pid` |
+///
+/// Size 24 bytes, type name `cosim::Heartbeat/v1`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("cosim::Heartbeat/v1")]
+#[repr(C)]
+pub struct Heartbeat {
+    pub step: u64,
+    pub sent_ns: u64,
+    pub ecu: u32,
+    pub pid: u32,
+}
+
+/// CLOCK_MONOTONIC in nanoseconds: the one clock every process on a host shares, so latency is
+/// the receiver's `monotonic_ns()` minus the sample's `sent_ns`.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{offset_of, size_of};
+
+    #[test]
+    fn layouts_match_the_documented_tables() {
+        assert_eq!(size_of::<Reference>(), 32);
+        assert_eq!(size_of::<Disturbance>(), 40);
+        assert_eq!(size_of::<PlantOutput>(), 136);
+        assert_eq!(offset_of!(PlantOutput, u_applied_pct), 112);
+        assert_eq!(offset_of!(PlantOutput, applied_controller), 128);
+        assert_eq!(size_of::<Command>(), 56);
+        assert_eq!(offset_of!(Command, controller), 48);
+        assert_eq!(size_of::<RunControl>(), 32);
+        assert_eq!(offset_of!(RunControl, kind), 24);
+        assert_eq!(size_of::<Heartbeat>(), 24);
+    }
+
+    #[test]
+    fn type_names_are_versioned() {
+        // SAFETY: type_name only returns the static string given in the derive.
+        let names = unsafe {
+            [
+                Reference::type_name(),
+                Disturbance::type_name(),
+                PlantOutput::type_name(),
+                Command::type_name(),
+                RunControl::type_name(),
+                Heartbeat::type_name(),
+            ]
+        };
+        for n in names {
+            assert!(n.starts_with("cosim::") && n.ends_with("/v1"), "{n}");
+        }
+    }
+}

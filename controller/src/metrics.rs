@@ -1,0 +1,193 @@
+//! Control-quality metrics: MSE, IAE, ITAE over a run, and step-response characteristics defined
+//! as MATLAB `stepinfo` and python-control `step_info` define them.
+
+use serde::Serialize;
+
+/// Running sums of the tracking error e(k) = r(k) - y(k), sampled every `ts_s`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrackingMetrics {
+    n: u64,
+    sum_sq: f64,
+    sum_abs: f64,
+    sum_t_abs: f64,
+    ts_s: f64,
+}
+
+impl TrackingMetrics {
+    pub fn new(ts_s: f64) -> Self {
+        Self {
+            ts_s,
+            ..Default::default()
+        }
+    }
+
+    pub fn add(&mut self, t_s: f64, error: f64) {
+        self.n += 1;
+        self.sum_sq += error * error;
+        self.sum_abs += error.abs();
+        self.sum_t_abs += t_s * error.abs();
+    }
+
+    /// Mean of e^2 over the samples (the paper's performance index).
+    pub fn mse(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.sum_sq / self.n as f64
+        }
+    }
+
+    /// Integral of |e| dt (rectangle rule at the sample time).
+    pub fn iae(&self) -> f64 {
+        self.sum_abs * self.ts_s
+    }
+
+    /// Integral of t |e| dt.
+    pub fn itae(&self) -> f64 {
+        self.sum_t_abs * self.ts_s
+    }
+
+    pub fn samples(&self) -> u64 {
+        self.n
+    }
+}
+
+/// Step-response characteristics; `None` where undefined (the response never gets there).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StepInfo {
+    /// Time from 10 % to 90 % of the step.
+    pub rise_time_s: Option<f64>,
+    /// Time from the step until the response stays within 2 % of the step size of the final value.
+    pub settling_time_s: Option<f64>,
+    /// Peak excursion beyond the final value, in percent of the step size (0 if none).
+    pub overshoot_pct: Option<f64>,
+}
+
+/// Step info of samples `(t_s, y)` for a step from `y0` to `yf` applied at `t0_s`.
+/// Crossing times are interpolated linearly between samples.
+pub fn step_info(samples: &[(f64, f64)], t0_s: f64, y0: f64, yf: f64) -> StepInfo {
+    let span = yf - y0;
+    if span == 0.0 || samples.is_empty() {
+        return StepInfo::default();
+    }
+    // Normalised response: 0 at the initial value, 1 at the final value, whatever the direction.
+    let after: Vec<(f64, f64)> = samples
+        .iter()
+        .filter(|(t, _)| *t >= t0_s)
+        .map(|&(t, y)| (t, (y - y0) / span))
+        .collect();
+    let crossing = |level: f64| -> Option<f64> {
+        if after.first()?.1 >= level {
+            return Some(after[0].0);
+        }
+        after.windows(2).find_map(|w| {
+            let ((ta, ya), (tb, yb)) = (w[0], w[1]);
+            (ya < level && yb >= level).then(|| ta + (level - ya) / (yb - ya) * (tb - ta))
+        })
+    };
+    let rise_time_s = match (crossing(0.1), crossing(0.9)) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    // Settling: the last sample outside the band; the response settles at the next sample.
+    let band = 0.02;
+    let settling_time_s = match after.iter().rposition(|(_, y)| (y - 1.0).abs() > band) {
+        None => Some(0.0),
+        Some(i) if i + 1 < after.len() => {
+            let ((ta, ya), (tb, yb)) = (after[i], after[i + 1]);
+            // Interpolate where the response enters the band for the last time.
+            let edge = if ya > 1.0 { 1.0 + band } else { 1.0 - band };
+            let t_in = ta + (edge - ya) / (yb - ya) * (tb - ta);
+            Some(t_in - t0_s)
+        }
+        Some(_) => None,
+    };
+    let peak = after
+        .iter()
+        .map(|(_, y)| *y)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let overshoot_pct = Some(((peak - 1.0) * 100.0).max(0.0));
+    StepInfo {
+        rise_time_s,
+        settling_time_s,
+        overshoot_pct,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sampled(f: impl Fn(f64) -> f64, t_end: f64, dt: f64) -> Vec<(f64, f64)> {
+        (0..=((t_end / dt) as usize))
+            .map(|k| {
+                let t = k as f64 * dt;
+                (t, f(t))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn first_order_rise_time_is_ln9_tau_and_settling_is_ln50_tau() {
+        let tau = 2.0;
+        let y = sampled(|t| 5.0 * (1.0 - (-t / tau).exp()), 40.0, 0.001);
+        let info = step_info(&y, 0.0, 0.0, 5.0);
+        let rt = info.rise_time_s.unwrap();
+        assert!((rt - 9f64.ln() * tau).abs() < 1e-3, "rise {rt}");
+        let st = info.settling_time_s.unwrap();
+        assert!((st - 50f64.ln() * tau).abs() < 1e-3, "settling {st}");
+        assert!(info.overshoot_pct.unwrap() < 1e-9);
+    }
+
+    #[test]
+    fn second_order_overshoot_matches_closed_form() {
+        let (zeta, wn) = (0.3f64, 2.0f64);
+        let wd = wn * (1.0 - zeta * zeta).sqrt();
+        let phi = (zeta / (1.0 - zeta * zeta).sqrt()).atan();
+        let y = sampled(
+            |t| 1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + phi.tan() * (wd * t).sin()),
+            30.0,
+            0.0005,
+        );
+        let info = step_info(&y, 0.0, 0.0, 1.0);
+        let expected = 100.0 * (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
+        let os = info.overshoot_pct.unwrap();
+        assert!((os - expected).abs() < 0.01, "overshoot {os} vs {expected}");
+    }
+
+    #[test]
+    fn downward_step_and_offset_start() {
+        let y = sampled(
+            |t| {
+                if t < 1.0 {
+                    10.0
+                } else {
+                    10.0 - 4.0 * (1.0 - (-(t - 1.0)).exp())
+                }
+            },
+            20.0,
+            0.001,
+        );
+        let info = step_info(&y, 1.0, 10.0, 6.0);
+        assert!((info.rise_time_s.unwrap() - 9f64.ln()).abs() < 1e-3);
+        assert!((info.settling_time_s.unwrap() - 50f64.ln()).abs() < 1e-3);
+    }
+
+    #[test]
+    fn never_reaching_the_band_gives_none() {
+        let y = sampled(|t| 0.5 * (1.0 - (-t).exp()), 10.0, 0.01);
+        let info = step_info(&y, 0.0, 0.0, 1.0);
+        assert_eq!(info.rise_time_s, None);
+        assert_eq!(info.settling_time_s, None);
+    }
+
+    #[test]
+    fn tracking_sums() {
+        let mut m = TrackingMetrics::new(0.5);
+        m.add(0.0, 1.0);
+        m.add(0.5, -3.0);
+        assert_eq!(m.mse(), 5.0);
+        assert_eq!(m.iae(), 2.0);
+        assert_eq!(m.itae(), 0.75);
+    }
+}

@@ -1,0 +1,128 @@
+//! Command-line interface.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+use supervisor::record::Recorder;
+use supervisor::{sim, Scenario};
+
+#[derive(Parser)]
+#[command(
+    name = "supervisor",
+    version,
+    about = "Co-simulated ECU network for longitudinal speed control: run scenarios, tune and compare controllers"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario and write trace.csv, metrics.json (and timing.json) to --out.
+    Run(RunArgs),
+    /// Benchmarks that print a table; the last line is machine-readable.
+    Bench {
+        /// What to measure.
+        #[arg(value_enum)]
+        what: BenchTarget,
+    },
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario file (TOML), e.g. scenarios/sc2-wind-slope.toml.
+    scenario: PathBuf,
+    /// Output directory (created; stale result files in it are removed first).
+    #[arg(long, default_value = "runs/latest")]
+    out: PathBuf,
+    /// Run plant, environment and controllers in this process instead of as separate ECUs.
+    #[arg(long)]
+    in_process: bool,
+    /// Make this controller active: a name from the scenario, or a kind (pid, ...) with defaults.
+    #[arg(long)]
+    controller: Option<String>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BenchTarget {
+    /// Plant substeps per second and the in-process WLTC time.
+    Plant,
+}
+
+pub fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("COSIM_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => run(args),
+        Command::Bench { what } => match what {
+            BenchTarget::Plant => bench_plant(),
+        },
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load(path: &Path, controller: Option<&str>) -> Result<Scenario> {
+    let mut sc = Scenario::load(path)?;
+    if let Some(name) = controller {
+        sc.select_controller(name)?;
+    }
+    Ok(sc)
+}
+
+fn run(args: RunArgs) -> Result<()> {
+    let sc = load(&args.scenario, args.controller.as_deref())?;
+    let started = Instant::now();
+    let mut rec = Recorder::create(&args.out, &sc)
+        .with_context(|| format!("creating output directory {}", args.out.display()))?;
+    let mut io_error = None;
+    let result = sim::run(&sc, |s| {
+        if io_error.is_none() {
+            io_error = rec.add(s).err();
+        }
+    });
+    if let Some(e) = io_error {
+        let _ = rec.fail(&e.to_string());
+        return Err(e).context(format!("writing {}", args.out.join("trace.csv").display()));
+    }
+    if let Err(e) = result {
+        let msg = e.to_string();
+        rec.fail(&msg)?;
+        return Err(e).context(format!("running {}", args.scenario.display()));
+    }
+    let m = rec
+        .finish(&sc)
+        .with_context(|| format!("writing results to {}", args.out.display()))?;
+    let wall_s = started.elapsed().as_secs_f64();
+    println!(
+        "{}: mse={:.4} iae={:.2} energy={:.3} kWh ({}) sim={:.1} s wall={:.2} s ({:.0}x realtime) mode=in-process out={}",
+        sc.name,
+        m.mse,
+        m.iae,
+        m.energy_kwh,
+        m.wh_per_km.map_or("-".into(), |w| format!("{w:.1} Wh/km")),
+        sc.steps as f64 * sc.ts_s,
+        wall_s,
+        sc.steps as f64 * sc.ts_s / wall_s,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn bench_plant() -> Result<()> {
+    anyhow::bail!("bench plant: not built yet")
+}

@@ -1,0 +1,8 @@
+//! The supervisor: scenario files, the in-process closed loop, the recorder, and (in the
+//! binary) the CLI users run.
+
+pub mod record;
+pub mod scenario;
+pub mod sim;
+
+pub use scenario::Scenario;

@@ -1,0 +1,7 @@
+//! `supervisor`: the command users run. Subcommands live in `cli`.
+
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::main()
+}

@@ -1,0 +1,219 @@
+//! The recorder: `trace.csv` written row by row (so a crashed run leaves its data up to the
+//! crash), metrics accumulated on the way, `metrics.json` and `status.json` at the end.
+//!
+//! Numbers are written with Rust's shortest round-trip formatting: equal runs give equal files,
+//! and equal files mean bit-equal samples.
+
+use crate::scenario::Scenario;
+use crate::sim::Sample;
+use controller::metrics::{step_info, StepInfo, TrackingMetrics};
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+pub const TRACE_HEADER: &str = "step,t_s,v_ref_mps,v_mps,error_mps,u_pct,throttle_pct,brake_pct,kp,ki,kd,wind_mps,slope_deg,soc,battery_current_a,motor_torque_nm,brake_torque_nm,controller";
+
+/// Files a run writes; all removed before a run starts so stale results never mix with new ones.
+pub const RESULT_FILES: &[&str] = &[
+    "trace.csv",
+    "metrics.json",
+    "timing.json",
+    "events.jsonl",
+    "status.json",
+    "scenario.json",
+];
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Metrics {
+    pub scenario: String,
+    pub mse: f64,
+    pub iae: f64,
+    pub itae: f64,
+    pub rise_time_s: Option<f64>,
+    pub settling_time_s: Option<f64>,
+    pub overshoot_pct: Option<f64>,
+    pub energy_kwh: f64,
+    pub distance_km: f64,
+    pub wh_per_km: Option<f64>,
+    pub steps: u64,
+    pub controllers: Vec<String>,
+}
+
+/// Accumulates metrics over samples; used with or without a trace file (the GA uses it bare).
+pub struct MetricsAccumulator {
+    tracking: TrackingMetrics,
+    step: Option<(f64, f64, f64)>,
+    response: Vec<(f64, f64)>,
+    last: Option<Sample>,
+    used: Vec<bool>,
+}
+
+impl MetricsAccumulator {
+    pub fn new(sc: &Scenario) -> Self {
+        let step = sc
+            .environment
+            .reference
+            .build()
+            .ok()
+            .and_then(|r| r.as_step());
+        Self {
+            tracking: TrackingMetrics::new(sc.ts_s),
+            step,
+            response: Vec::new(),
+            last: None,
+            used: vec![false; sc.controllers.len()],
+        }
+    }
+
+    pub fn add(&mut self, s: &Sample) {
+        self.tracking.add(s.t_s, s.env.v_ref_mps - s.y.v_mps);
+        if self.step.is_some() {
+            self.response.push((s.t_s, s.y.v_mps));
+        }
+        if let Some(u) = self.used.get_mut(s.controller) {
+            *u = true;
+        }
+        self.last = Some(*s);
+    }
+
+    pub fn mse(&self) -> f64 {
+        self.tracking.mse()
+    }
+
+    pub fn finish(&self, sc: &Scenario) -> Metrics {
+        let info = match self.step {
+            Some((t0, y0, yf)) => step_info(&self.response, t0, y0, yf),
+            None => StepInfo::default(),
+        };
+        let (energy_j, distance_m) = self
+            .last
+            .map_or((0.0, 0.0), |s| (s.y.battery_energy_j, s.y.x_m));
+        let energy_kwh = energy_j / 3.6e6;
+        let distance_km = distance_m / 1000.0;
+        Metrics {
+            scenario: sc.name.clone(),
+            mse: self.tracking.mse(),
+            iae: self.tracking.iae(),
+            itae: self.tracking.itae(),
+            rise_time_s: info.rise_time_s,
+            settling_time_s: info.settling_time_s,
+            overshoot_pct: info.overshoot_pct,
+            energy_kwh,
+            distance_km,
+            wh_per_km: (distance_km > 0.1).then(|| energy_kwh * 1000.0 / distance_km),
+            steps: self.tracking.samples(),
+            controllers: sc
+                .controllers
+                .iter()
+                .zip(&self.used)
+                .filter(|(_, used)| **used)
+                .map(|(c, _)| c.name.clone())
+                .collect(),
+        }
+    }
+}
+
+/// Writes one run's output directory.
+pub struct Recorder {
+    dir: PathBuf,
+    trace: BufWriter<File>,
+    names: Vec<String>,
+    pub metrics: MetricsAccumulator,
+    line: String,
+}
+
+impl Recorder {
+    /// Creates `dir`, removes stale result files, and opens `trace.csv` with its header.
+    pub fn create(dir: &Path, sc: &Scenario) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)?;
+        for f in RESULT_FILES {
+            match std::fs::remove_file(dir.join(f)) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+                _ => {}
+            }
+        }
+        write_json(&dir.join("scenario.json"), sc)?;
+        let mut trace = BufWriter::with_capacity(1 << 16, File::create(dir.join("trace.csv"))?);
+        writeln!(trace, "{TRACE_HEADER}")?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            trace,
+            names: sc.controllers.iter().map(|c| c.name.clone()).collect(),
+            metrics: MetricsAccumulator::new(sc),
+            line: String::with_capacity(256),
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn add(&mut self, s: &Sample) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        self.metrics.add(s);
+        let name = self.names.get(s.controller).map_or("?", |n| n.as_str());
+        self.line.clear();
+        let _ = writeln!(
+            self.line,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            s.step,
+            s.t_s,
+            s.env.v_ref_mps,
+            s.y.v_mps,
+            s.env.v_ref_mps - s.y.v_mps,
+            s.cmd.u_pct,
+            s.y.throttle_pct,
+            s.y.brake_pct,
+            s.cmd.kp,
+            s.cmd.ki,
+            s.cmd.kd,
+            s.env.wind_mps,
+            s.env.slope_rad.to_degrees(),
+            s.y.soc,
+            s.y.battery_current_a,
+            s.y.motor_torque_nm,
+            s.y.brake_torque_nm,
+            name
+        );
+        self.trace.write_all(self.line.as_bytes())
+    }
+
+    /// Flushes what has been recorded so far (called on a fault, so the trace survives).
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.trace.flush()
+    }
+
+    /// Completes the run: flushes the trace, writes `metrics.json` and a complete `status.json`.
+    pub fn finish(mut self, sc: &Scenario) -> std::io::Result<Metrics> {
+        self.trace.flush()?;
+        let metrics = self.metrics.finish(sc);
+        write_json(&self.dir.join("metrics.json"), &metrics)?;
+        write_status(&self.dir, true, None)?;
+        Ok(metrics)
+    }
+
+    /// Marks the run incomplete: the trace holds the samples up to the failure.
+    pub fn fail(mut self, error: &str) -> std::io::Result<()> {
+        self.trace.flush()?;
+        write_status(&self.dir, false, Some(error))
+    }
+}
+
+fn write_status(dir: &Path, complete: bool, error: Option<&str>) -> std::io::Result<()> {
+    #[derive(Serialize)]
+    struct Status<'a> {
+        complete: bool,
+        error: Option<&'a str>,
+    }
+    write_json(&dir.join("status.json"), &Status { complete, error })
+}
+
+/// Writes JSON through a temporary file and a rename, so a reader never sees half a file.
+pub fn write_json(path: &Path, value: &impl Serialize) -> std::io::Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    let mut text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
+    text.push('\n');
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)
+}

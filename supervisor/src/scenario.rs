@@ -1,0 +1,536 @@
+//! Scenario files: the TOML schema, its validation, and the resolved [`Scenario`] every run mode
+//! is built from. Errors name the file, the key and the value.
+
+use controller::ControllerSpec;
+use disturbance::{EnvironmentSpec, ReferenceSpec, SignalSpec};
+use plant::{InitialState, PlantConfig, VehicleParams};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        file: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: PathBuf, message: String },
+    #[error("{file}: `{key}` = {value}: {expected}")]
+    Invalid {
+        file: PathBuf,
+        key: String,
+        value: String,
+        expected: String,
+    },
+}
+
+/// The file as written. Every table rejects unknown keys.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    description: Option<String>,
+    #[serde(default = "default_ts")]
+    sample_time_s: f64,
+    /// Defaults to the end of a points or cycle reference.
+    #[serde(default)]
+    duration_s: Option<f64>,
+    /// Seed for everything random in the run that has no seed of its own.
+    #[serde(default)]
+    seed: u64,
+    reference: ReferenceSpec,
+    #[serde(default)]
+    wind_mps: Vec<SignalSpec>,
+    #[serde(default)]
+    slope_deg: Vec<SignalSpec>,
+    #[serde(default)]
+    vehicle: VehicleParams,
+    #[serde(default)]
+    initial: InitialState,
+    #[serde(default)]
+    plant: PlantSection,
+    controllers: BTreeMap<String, toml::Table>,
+    #[serde(default)]
+    active: Option<String>,
+    #[serde(default)]
+    timing: TimingSpec,
+    #[serde(default)]
+    events: Vec<EventSpec>,
+}
+
+fn default_ts() -> f64 {
+    0.01
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct PlantSection {
+    substep_s: f64,
+}
+
+impl Default for PlantSection {
+    fn default() -> Self {
+        Self { substep_s: 0.001 }
+    }
+}
+
+/// How time passes in a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeMode {
+    /// Deterministic, as fast as possible (default).
+    #[default]
+    Lockstep,
+    /// Every ECU on its own wall-clock period.
+    Realtime,
+}
+
+/// What to do when a command misses its deadline (realtime).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DeadlinePolicy {
+    /// Keep the last command.
+    #[default]
+    Hold,
+    /// Switch to the standby controller.
+    Failover,
+    /// Brake to a stop.
+    SafeStop,
+    /// End the run with an error.
+    Abort,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimingSpec {
+    pub mode: TimeMode,
+    pub deadline_policy: DeadlinePolicy,
+}
+
+/// A scheduled event: `[[events]] at_s = 60, swap_to = "nn"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventSpec {
+    pub at_s: f64,
+    pub swap_to: String,
+}
+
+/// A controller instance of the scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerInstance {
+    pub name: String,
+    pub spec: ControllerSpec,
+    /// An external executable to run as this controller's ECU instead of the built-in one.
+    pub command: Option<Vec<String>>,
+}
+
+/// A swap resolved to a sample index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Swap {
+    pub step: u64,
+    pub to: usize,
+}
+
+/// A validated scenario with every path resolved and every drive cycle loaded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    pub file: PathBuf,
+    pub name: String,
+    pub description: String,
+    pub ts_s: f64,
+    pub steps: u64,
+    pub seed: u64,
+    pub environment: EnvironmentSpec,
+    pub plant: PlantConfig,
+    /// In file order of names (sorted), so an index is stable; `active` indexes it.
+    pub controllers: Vec<ControllerInstance>,
+    pub active: usize,
+    pub timing: TimingSpec,
+    pub swaps: Vec<Swap>,
+}
+
+/// Largest run accepted: 24 h at 1 ms, so a typo in duration cannot fill the disk.
+const MAX_STEPS: u64 = 86_400_000;
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses scenario text; `path` names the file in errors and anchors relative paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.to_path_buf();
+        let raw: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            file: file.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let invalid = |key: &str, value: String, expected: &str| ScenarioError::Invalid {
+            file: file.clone(),
+            key: key.to_string(),
+            value,
+            expected: expected.to_string(),
+        };
+        let base = path.parent().unwrap_or(Path::new("."));
+
+        let ts_s = raw.sample_time_s;
+        if !(ts_s.is_finite() && ts_s >= 1e-4 && ts_s <= 1.0) {
+            return Err(invalid(
+                "sample_time_s",
+                ts_s.to_string(),
+                "expected a sample time in [0.0001, 1] s",
+            ));
+        }
+        let substep_s = raw.plant.substep_s;
+        if !(substep_s.is_finite() && substep_s > 0.0 && substep_s <= ts_s) {
+            return Err(invalid(
+                "plant.substep_s",
+                substep_s.to_string(),
+                "expected a substep in (0, sample_time_s]",
+            ));
+        }
+        let ratio = ts_s / substep_s;
+        if (ratio - ratio.round()).abs() > 1e-9 * ratio {
+            return Err(invalid(
+                "plant.substep_s",
+                substep_s.to_string(),
+                "expected a substep that divides sample_time_s",
+            ));
+        }
+
+        let reference = match raw.reference {
+            ReferenceSpec::Cycle { file: cycle } => {
+                let cycle_path = base.join(&cycle);
+                let text = std::fs::read_to_string(&cycle_path).map_err(|e| {
+                    invalid(
+                        "reference.file",
+                        format!("\"{cycle}\""),
+                        &format!("cannot read {}: {e}", cycle_path.display()),
+                    )
+                })?;
+                let points = disturbance::profile::parse_cycle_csv(&text).map_err(|e| {
+                    invalid(
+                        "reference.file",
+                        format!("\"{cycle}\""),
+                        &format!("{}: {e}", cycle_path.display()),
+                    )
+                })?;
+                ReferenceSpec::Points { points }
+            }
+            other => other,
+        };
+        let profile = reference.build().map_err(|e| ScenarioError::Parse {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        let duration_s = match (raw.duration_s, profile.end_s()) {
+            (Some(d), _) => d,
+            (None, Some(end)) => end,
+            (None, None) => {
+                return Err(invalid(
+                    "duration_s",
+                    "(missing)".into(),
+                    "expected a duration for a step reference",
+                ))
+            }
+        };
+        if !(duration_s.is_finite() && duration_s > 0.0) {
+            return Err(invalid(
+                "duration_s",
+                duration_s.to_string(),
+                "expected a duration > 0 s",
+            ));
+        }
+        let steps = (duration_s / ts_s).round() as u64;
+        if steps == 0 || steps > MAX_STEPS {
+            return Err(invalid(
+                "duration_s",
+                duration_s.to_string(),
+                "expected at most 24 h of samples",
+            ));
+        }
+
+        let environment = EnvironmentSpec {
+            reference,
+            wind_mps: raw.wind_mps,
+            slope_deg: raw.slope_deg,
+            horizon_s: duration_s,
+        };
+        environment.build().map_err(|e| ScenarioError::Parse {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+
+        let init = raw.initial;
+        if !(init.v_mps.is_finite() && (0.0..=70.0).contains(&init.v_mps)) {
+            return Err(invalid(
+                "initial.v_mps",
+                init.v_mps.to_string(),
+                "expected a speed in [0, 70] m/s",
+            ));
+        }
+        if !(init.soc.is_finite() && init.soc > 0.0 && init.soc <= 1.0) {
+            return Err(invalid(
+                "initial.soc",
+                init.soc.to_string(),
+                "expected a state of charge in (0, 1]",
+            ));
+        }
+        let plant = PlantConfig {
+            vehicle: raw.vehicle,
+            initial: init,
+            substep_s,
+        };
+        plant.build().map_err(|e| ScenarioError::Parse {
+            file: file.clone(),
+            message: format!("[vehicle] {e}"),
+        })?;
+
+        if raw.controllers.is_empty() {
+            return Err(invalid(
+                "controllers",
+                "{}".into(),
+                "expected at least one [controllers.NAME] table",
+            ));
+        }
+        let mut controllers = Vec::new();
+        for (name, mut table) in raw.controllers {
+            let key = format!("controllers.{name}");
+            let command = match table.remove("command") {
+                None => None,
+                Some(toml::Value::Array(items)) if !items.is_empty() => Some(
+                    items
+                        .into_iter()
+                        .map(|v| match v {
+                            toml::Value::String(s) => Ok(s),
+                            other => Err(invalid(
+                                &format!("{key}.command"),
+                                other.to_string(),
+                                "expected an array of strings",
+                            )),
+                        })
+                        .collect::<Result<Vec<_>, _>>()?,
+                ),
+                Some(other) => {
+                    return Err(invalid(
+                        &format!("{key}.command"),
+                        other.to_string(),
+                        "expected a non-empty array of strings",
+                    ))
+                }
+            };
+            let mut spec: ControllerSpec =
+                toml::Value::Table(table)
+                    .try_into()
+                    .map_err(|e: toml::de::Error| ScenarioError::Parse {
+                        file: file.clone(),
+                        message: format!("[{key}] {}", e.to_string().trim_end()),
+                    })?;
+            spec.resolve_paths(base);
+            controller::Controller::new(&spec, ts_s).map_err(|e| ScenarioError::Parse {
+                file: file.clone(),
+                message: format!("[{key}] {e}"),
+            })?;
+            controllers.push(ControllerInstance {
+                name,
+                spec,
+                command,
+            });
+        }
+        let index_of = |key: &str, name: &str| {
+            controllers
+                .iter()
+                .position(|c| c.name == name)
+                .ok_or_else(|| {
+                    invalid(
+                        key,
+                        format!("\"{name}\""),
+                        "expected the name of a [controllers.NAME] table",
+                    )
+                })
+        };
+        let active = match &raw.active {
+            Some(name) => index_of("active", name)?,
+            None if controllers.len() == 1 => 0,
+            None => {
+                return Err(invalid(
+                    "active",
+                    "(missing)".into(),
+                    "expected the name of the active controller when several are defined",
+                ))
+            }
+        };
+        let mut swaps = Vec::new();
+        for (i, ev) in raw.events.iter().enumerate() {
+            let key = format!("events[{i}]");
+            if !(ev.at_s.is_finite() && ev.at_s > 0.0 && ev.at_s < duration_s) {
+                return Err(invalid(
+                    &format!("{key}.at_s"),
+                    ev.at_s.to_string(),
+                    "expected a time inside the run",
+                ));
+            }
+            swaps.push(Swap {
+                step: (ev.at_s / ts_s).round() as u64,
+                to: index_of(&format!("{key}.swap_to"), &ev.swap_to)?,
+            });
+        }
+        swaps.sort_by_key(|s| s.step);
+
+        Ok(Self {
+            name: raw.name.unwrap_or_else(|| {
+                path.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            }),
+            description: raw.description.unwrap_or_default(),
+            file,
+            ts_s,
+            steps,
+            seed: raw.seed,
+            environment,
+            plant,
+            controllers,
+            active,
+            timing: raw.timing,
+            swaps,
+        })
+    }
+
+    /// Makes `name` the active controller: an instance of the scenario, or a controller kind
+    /// (`pid`, ...) built with its defaults, which then replaces the scenario's controllers.
+    pub fn select_controller(&mut self, name: &str) -> Result<(), ScenarioError> {
+        if let Some(i) = self.controllers.iter().position(|c| c.name == name) {
+            self.active = i;
+            return Ok(());
+        }
+        let Some(spec) = ControllerSpec::default_of_kind(name) else {
+            let known: Vec<_> = self.controllers.iter().map(|c| c.name.as_str()).collect();
+            return Err(ScenarioError::Invalid {
+                file: self.file.clone(),
+                key: "--controller".into(),
+                value: format!("\"{name}\""),
+                expected: format!(
+                    "expected a controller of the scenario ({}) or a kind ({})",
+                    known.join(", "),
+                    ControllerSpec::KINDS.join(", ")
+                ),
+            });
+        };
+        self.controllers = vec![ControllerInstance {
+            name: name.to_string(),
+            spec,
+            command: None,
+        }];
+        self.active = 0;
+        self.swaps.clear();
+        Ok(())
+    }
+
+    /// Which controller is active at `step`, after the scheduled swaps.
+    pub fn active_at(&self, step: u64) -> usize {
+        self.swaps
+            .iter()
+            .take_while(|s| s.step <= step)
+            .last()
+            .map_or(self.active, |s| s.to)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+duration_s = 10.0
+[reference]
+kind = "step"
+to_mps = 10.0
+[controllers.main]
+kind = "pid"
+kp = 10.0
+ki = 1.0
+kd = 0.0
+"#;
+
+    fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::parse(text, Path::new("scenarios/test.toml"))
+    }
+
+    #[test]
+    fn minimal_scenario_gets_defaults() {
+        let s = parse(MINIMAL).unwrap();
+        assert_eq!(s.steps, 1000);
+        assert_eq!(s.ts_s, 0.01);
+        assert_eq!(s.plant.substep_s, 0.001);
+        assert_eq!(s.plant.vehicle.mass_kg, 1468.0);
+        assert_eq!(s.controllers[0].name, "main");
+        assert_eq!(s.name, "test");
+    }
+
+    #[test]
+    fn unknown_key_names_file_and_key() {
+        let err = parse(&format!("{MINIMAL}\n[vehicle]\nmass = 3\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("scenarios/test.toml"), "{err}");
+        assert!(err.contains("unknown field `mass`"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_key_and_value() {
+        let err =
+            parse(&MINIMAL.replace("duration_s = 10.0", "duration_s = 10.0\nsample_time_s = -1"))
+                .unwrap_err()
+                .to_string();
+        assert!(err.contains("`sample_time_s` = -1"), "{err}");
+        let err = parse(&format!("{MINIMAL}\n[vehicle]\nmass_kg = -5\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("mass_kg") && err.contains("-5"), "{err}");
+        let err = parse(&format!("{MINIMAL}\n[initial]\nsoc = 1.5\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`initial.soc` = 1.5"), "{err}");
+    }
+
+    #[test]
+    fn bad_controller_and_event_are_named() {
+        let err = parse(&MINIMAL.replace("kp = 10.0", "kp = -1.0"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("controllers.main") && err.contains("-1"),
+            "{err}"
+        );
+        let err = parse(&format!(
+            "{MINIMAL}\n[[events]]\nat_s = 5.0\nswap_to = \"nope\"\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("`events[0].swap_to` = \"nope\""), "{err}");
+    }
+
+    #[test]
+    fn swaps_resolve_to_steps() {
+        let text = format!(
+            "{MINIMAL}\nactive = \"main\"\n[controllers.other]\nkind = \"pid\"\nkp = 1.0\nki = 0.0\nkd = 0.0\n[[events]]\nat_s = 5.0\nswap_to = \"other\"\n"
+        );
+        let s = parse(&text).unwrap();
+        let other = s
+            .controllers
+            .iter()
+            .position(|c| c.name == "other")
+            .unwrap();
+        assert_eq!(s.active_at(499), s.active);
+        assert_eq!(s.active_at(500), other);
+    }
+}
