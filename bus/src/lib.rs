@@ -2,11 +2,19 @@
 //!
 //! * [`signals`]: the `#[repr(C)]` sample types every process exchanges, with their byte layout.
 //! * [`names`]: service names, namespaced by run id (`cosim/<run-id>/<signal>`).
+//! * [`port`]: typed publish + notify, receive + wait over iceoryx2, with step checking.
+//! * [`lockstep`]: the lockstep protocol, its QoS and the per-ECU links.
 //!
 //! Models never depend on this crate's transport; ECU shells do.
 
+pub mod lockstep;
 pub mod names;
+pub mod port;
 pub mod signals;
 
 pub use names::RunId;
+pub use port::{BusError, StepError, WaitStrategy};
 pub use signals::*;
+
+/// The iceoryx2 service type of every run (re-exported so shells need no direct dependency).
+pub use iceoryx2::prelude::ipc::Service as Ipc;

@@ -74,12 +74,15 @@ pub struct Disturbance {
 /// | 104    | f64  | `brake_pct`            |
 /// | 112    | f64  | `u_applied_pct`        |
 /// | 120    | f64  | `battery_energy_j`     |
-/// | 128    | u32  | `applied_controller`   |
-/// | 132    | u32  | `status`               |
+/// | 128    | u64  | `command_recv_ns`      |
+/// | 136    | u32  | `applied_controller`   |
+/// | 140    | u32  | `status`               |
 ///
-/// Size 136 bytes, type name `cosim::PlantOutput/v1`. `applied_controller` is the index of the
+/// Size 144 bytes, type name `cosim::PlantOutput/v1`. `applied_controller` is the index of the
 /// controller instance (scenario order) whose command was applied, [`NO_CONTROLLER`] before the
-/// first command. `status` is a bit set of [`plant_status`] flags.
+/// first command. `command_recv_ns` is CLOCK_MONOTONIC when the plant received that command (0
+/// before the first), so the controller-to-plant latency is measured from the messages themselves.
+/// `status` is a bit set of [`plant_status`] flags.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("cosim::PlantOutput/v1")]
 #[repr(C)]
@@ -101,6 +104,8 @@ pub struct PlantOutput {
     pub u_applied_pct: f64,
     /// Net energy drawn from the battery since the start (regeneration subtracts).
     pub battery_energy_j: f64,
+    /// When the applied command arrived (CLOCK_MONOTONIC ns), 0 before the first command.
+    pub command_recv_ns: u64,
     pub applied_controller: u32,
     pub status: u32,
 }
@@ -116,21 +121,26 @@ pub mod plant_status {
     pub const SAFE_STOP: u32 = 1 << 1;
     /// The command of this sample was rejected (NaN, infinite or out of range).
     pub const REJECTED: u32 = 1 << 2;
+    /// The run is over: this is y(N), after the last step; no command answers it.
+    pub const FINAL: u32 = 1 << 3;
 }
 
 /// Controller command u(k) in percent of full pedal (positive accelerator, negative brake) and
 /// the gains that produced it.
 ///
-/// | offset | type | field        |
-/// |-------:|------|--------------|
-/// | 16     | f64  | `u_pct`      |
-/// | 24     | f64  | `kp`         |
-/// | 32     | f64  | `ki`         |
-/// | 40     | f64  | `kd`         |
-/// | 48     | u32  | `controller` |
-/// | 52     | u32  | `status`     |
+/// | offset | type | field           |
+/// |-------:|------|-----------------|
+/// | 16     | f64  | `u_pct`         |
+/// | 24     | f64  | `kp`            |
+/// | 32     | f64  | `ki`            |
+/// | 40     | f64  | `kd`            |
+/// | 48     | u64  | `input_recv_ns` |
+/// | 56     | u32  | `controller`    |
+/// | 60     | u32  | `status`        |
 ///
-/// Size 56 bytes, type name `cosim::Command/v1`. `controller` is the sender's instance index.
+/// Size 64 bytes, type name `cosim::Command/v1`. `controller` is the sender's instance index,
+/// `input_recv_ns` is CLOCK_MONOTONIC when the sender received the plant output of this step (so
+/// the plant-to-controller latency is measured from the messages), `status` is 0.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("cosim::Command/v1")]
 #[repr(C)]
@@ -141,6 +151,8 @@ pub struct Command {
     pub kp: f64,
     pub ki: f64,
     pub kd: f64,
+    /// When the plant output this command answers arrived (CLOCK_MONOTONIC ns).
+    pub input_recv_ns: u64,
     pub controller: u32,
     pub status: u32,
 }
@@ -174,12 +186,15 @@ pub mod run_control {
 
 /// Liveness beacon every ECU sends.
 ///
-/// | offset | type | field |
-/// |-------:|------|-------|
-/// | 16     | u32  | `ecu` |
-/// | 20     | u32  | `pid` |
+/// | offset | type | field       |
+/// |-------:|------|-------------|
+/// | 16     | u32  | `ecu`       |
+/// | 20     | u32  | `pid`       |
+/// | 24     | u32  | `state`     |
+/// | 28     | u32  | `reserved`  |
 ///
-/// Size 24 bytes, type name `cosim::Heartbeat/v1`.
+/// Size 32 bytes, type name `cosim::Heartbeat/v1`. `step` is the last step the ECU handled,
+/// `ecu` its id (0 plant, 1 disturbance, 2 + i controller i), `state` one of [`ecu_state`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("cosim::Heartbeat/v1")]
 #[repr(C)]
@@ -188,7 +203,39 @@ pub struct Heartbeat {
     pub sent_ns: u64,
     pub ecu: u32,
     pub pid: u32,
+    pub state: u32,
+    pub reserved: u32,
 }
+
+/// Values of [`Heartbeat::state`].
+pub mod ecu_state {
+    /// Every port is open; waiting for `START`.
+    pub const READY: u32 = 1;
+    /// Stepping.
+    pub const RUNNING: u32 = 2;
+    /// Finished its last step; about to exit.
+    pub const DONE: u32 = 3;
+}
+
+/// What every sample has: its step and its send time.
+pub trait Stamped: Copy + core::fmt::Debug + ZeroCopySend + 'static {
+    fn step(&self) -> u64;
+    fn set_sent_ns(&mut self, ns: u64);
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn step(&self) -> u64 {
+                self.step
+            }
+            fn set_sent_ns(&mut self, ns: u64) {
+                self.sent_ns = ns;
+            }
+        }
+    )*};
+}
+stamped!(Reference, Disturbance, PlantOutput, Command, RunControl, Heartbeat);
 
 /// CLOCK_MONOTONIC in nanoseconds: the one clock every process on a host shares, so latency is
 /// the receiver's `monotonic_ns()` minus the sample's `sent_ns`.
@@ -211,14 +258,19 @@ mod tests {
     fn layouts_match_the_documented_tables() {
         assert_eq!(size_of::<Reference>(), 32);
         assert_eq!(size_of::<Disturbance>(), 40);
-        assert_eq!(size_of::<PlantOutput>(), 136);
+        assert_eq!(size_of::<PlantOutput>(), 144);
         assert_eq!(offset_of!(PlantOutput, u_applied_pct), 112);
-        assert_eq!(offset_of!(PlantOutput, applied_controller), 128);
-        assert_eq!(size_of::<Command>(), 56);
-        assert_eq!(offset_of!(Command, controller), 48);
+        assert_eq!(offset_of!(PlantOutput, command_recv_ns), 128);
+        assert_eq!(offset_of!(PlantOutput, applied_controller), 136);
+        assert_eq!(offset_of!(PlantOutput, status), 140);
+        assert_eq!(size_of::<Command>(), 64);
+        assert_eq!(offset_of!(Command, input_recv_ns), 48);
+        assert_eq!(offset_of!(Command, controller), 56);
+        assert_eq!(offset_of!(Command, status), 60);
         assert_eq!(size_of::<RunControl>(), 32);
         assert_eq!(offset_of!(RunControl, kind), 24);
-        assert_eq!(size_of::<Heartbeat>(), 24);
+        assert_eq!(size_of::<Heartbeat>(), 32);
+        assert_eq!(offset_of!(Heartbeat, state), 24);
     }
 
     #[test]

@@ -1,0 +1,554 @@
+//! Typed ports over iceoryx2: a [`Bus`] (one node per process, run-namespaced services with
+//! explicit QoS), [`Sender`] / [`Receiver`] for samples with step checking, and an [`Inbox`] /
+//! [`Waker`] event pair for blocking waits.
+//!
+//! Every port is generic over the iceoryx2 service type `S` (`ipc::Service` by default), so the
+//! benchmark can compare event mechanisms without touching the protocol.
+
+use crate::names::RunId;
+use crate::signals::{monotonic_ns, Stamped};
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Transport errors. A step error means a sample was rejected, never used.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("iceoryx2 {what} `{name}`: {detail}")]
+    Iceoryx {
+        what: &'static str,
+        name: String,
+        detail: String,
+    },
+    #[error(transparent)]
+    Step(#[from] StepError),
+    #[error("stopped by the supervisor")]
+    Stopped,
+    #[error("termination requested (SIGTERM, or the supervisor is gone)")]
+    Terminated,
+    #[error("timed out after {0:?} waiting for {1}")]
+    Timeout(Duration, String),
+    #[error("{0}")]
+    Protocol(String),
+}
+
+pub type Result<T> = std::result::Result<T, BusError>;
+
+fn ice(what: &'static str, name: &str, e: impl std::fmt::Debug) -> BusError {
+    BusError::Iceoryx {
+        what,
+        name: name.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// What is wrong with a sample's step.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum StepError {
+    #[error("`{service}`: expected step {expected}, got {got} ({} sample(s) missing)", got - expected)]
+    Gap {
+        service: String,
+        expected: u64,
+        got: u64,
+    },
+    #[error("`{service}`: expected step {expected}, got {got} again (duplicate)")]
+    Duplicate {
+        service: String,
+        expected: u64,
+        got: u64,
+    },
+    #[error("`{service}`: expected step {expected}, got {got} from the past (stale)")]
+    Stale {
+        service: String,
+        expected: u64,
+        got: u64,
+    },
+}
+
+/// Classifies `got` against `expected`: `Ok` only for the expected step.
+pub fn check_step(service: &str, expected: u64, got: u64) -> std::result::Result<(), StepError> {
+    let service = service.to_string();
+    match got {
+        g if g == expected => Ok(()),
+        g if g > expected => Err(StepError::Gap {
+            service,
+            expected,
+            got,
+        }),
+        g if g + 1 == expected => Err(StepError::Duplicate {
+            service,
+            expected,
+            got,
+        }),
+        _ => Err(StepError::Stale {
+            service,
+            expected,
+            got,
+        }),
+    }
+}
+
+/// Quality of service of a publish-subscribe service, always set explicitly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    pub max_nodes: usize,
+    /// Largest subscriber buffer (samples) the service allows.
+    pub max_buffer: usize,
+    pub history: usize,
+    /// Off wherever losing a sample is wrong: a full buffer then blocks the publisher.
+    pub safe_overflow: bool,
+}
+
+/// Set by SIGTERM (see [`install_termination_handler`]) or when the parent died.
+static TERMINATE: AtomicBool = AtomicBool::new(false);
+
+/// True once termination was requested; checked in every wait.
+pub fn termination_requested() -> bool {
+    TERMINATE.load(Ordering::Relaxed)
+}
+
+pub fn request_termination() {
+    TERMINATE.store(true, Ordering::Relaxed);
+}
+
+extern "C" fn on_sigterm(_: libc::c_int) {
+    TERMINATE.store(true, Ordering::Relaxed);
+}
+
+/// Makes SIGTERM and SIGINT set the termination flag (without SA_RESTART, so a blocking wait
+/// returns early) instead of killing the process, so an ECU can drop its ports cleanly.
+pub fn install_termination_handler() {
+    // SAFETY: installing an async-signal-safe handler (one atomic store) with a zeroed sigaction.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = on_sigterm as *const () as usize;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(libc::SIGTERM, &sa, std::ptr::null_mut());
+        libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
+    }
+}
+
+/// Quiets iceoryx2's own logging (it would print to stderr on every expected disconnect).
+pub fn quiet_iceoryx_log() {
+    set_log_level(LogLevel::Fatal);
+}
+
+/// One iceoryx2 node of one run: the factory of every port of a process.
+pub struct Bus<S: Service = ipc::Service> {
+    node: Node<S>,
+    run: RunId,
+}
+
+impl<S: Service> Bus<S> {
+    /// Creates the node `cosim/<run-id>/<role>`; signal handling stays with us.
+    pub fn new(run: &RunId, role: &str) -> Result<Self> {
+        let name = run.service(role);
+        let node_name = NodeName::new(&name).map_err(|e| ice("node name", &name, e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<S>()
+            .map_err(|e| ice("node", &name, e))?;
+        Ok(Self {
+            node,
+            run: run.clone(),
+        })
+    }
+
+    pub fn run(&self) -> &RunId {
+        &self.run
+    }
+
+    pub fn node(&self) -> &Node<S> {
+        &self.node
+    }
+
+    fn service_name(&self, signal: &str) -> Result<(String, ServiceName)> {
+        let name = self.run.service(signal);
+        let sn = ServiceName::new(&name).map_err(|e| ice("service name", &name, e))?;
+        Ok((name, sn))
+    }
+
+    fn pubsub<T: Stamped>(
+        &self,
+        signal: &str,
+        qos: &Qos,
+    ) -> Result<(String, iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>)>
+    {
+        let (name, sn) = self.service_name(signal)?;
+        let f = self
+            .node
+            .service_builder(&sn)
+            .publish_subscribe::<T>()
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .max_nodes(qos.max_nodes)
+            .subscriber_max_buffer_size(qos.max_buffer)
+            .history_size(qos.history)
+            .subscriber_max_borrowed_samples(1)
+            .enable_safe_overflow(qos.safe_overflow)
+            .open_or_create()
+            .map_err(|e| ice("service", &name, e))?;
+        Ok((name, f))
+    }
+
+    /// A publisher of `signal`. A full subscriber buffer blocks the send (backpressure) until the
+    /// subscriber reads, termination is requested, or `give_up` passes (a stuck subscriber).
+    pub fn sender<T: Stamped>(&self, signal: &str, qos: &Qos, give_up: Duration) -> Result<Sender<S, T>> {
+        let (name, f) = self.pubsub::<T>(signal, qos)?;
+        let publisher = f
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(move |info: &BackpressureInfo| {
+                if termination_requested() || info.elapsed_time > give_up {
+                    BackpressureAction::DiscardDataAndFail
+                } else {
+                    BackpressureAction::Retry
+                }
+            })
+            .create()
+            .map_err(|e| ice("publisher", &name, e))?;
+        Ok(Sender { publisher, name })
+    }
+
+    /// A subscriber of `signal` with `buffer` samples, expecting `first_step` first.
+    pub fn receiver<T: Stamped>(
+        &self,
+        signal: &str,
+        qos: &Qos,
+        buffer: usize,
+        first_step: u64,
+    ) -> Result<Receiver<S, T>> {
+        let (name, f) = self.pubsub::<T>(signal, qos)?;
+        let subscriber = f
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| ice("subscriber", &name, e))?;
+        Ok(Receiver {
+            subscriber,
+            name,
+            expected: first_step,
+        })
+    }
+
+    fn event(&self, signal: &str) -> Result<(String, iceoryx2::service::port_factory::event::PortFactory<S>)> {
+        let (name, sn) = self.service_name(signal)?;
+        let f = self
+            .node
+            .service_builder(&sn)
+            .event()
+            .max_notifiers(16)
+            .max_listeners(2)
+            .max_nodes(20)
+            .event_id_max_value(WAKE_EVENT_MAX)
+            .open_or_create()
+            .map_err(|e| ice("event service", &name, e))?;
+        Ok((name, f))
+    }
+
+    /// The inbox of this process: one event every peer notifies after publishing to it.
+    pub fn inbox(&self, signal: &str, wait: WaitStrategy) -> Result<Inbox<S>> {
+        let (name, f) = self.event(signal)?;
+        let listener = f.listener_builder().create().map_err(|e| ice("listener", &name, e))?;
+        Ok(Inbox { listener, name, wait })
+    }
+
+    /// A notifier of another process's inbox.
+    pub fn waker(&self, signal: &str) -> Result<Waker<S>> {
+        let (name, f) = self.event(signal)?;
+        let notifier = f.notifier_builder().create().map_err(|e| ice("notifier", &name, e))?;
+        Ok(Waker { notifier, name })
+    }
+
+    /// Removes the resources of dead nodes (any run), returns how many were removed.
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+}
+
+/// Event ids used on inboxes (the id says nothing; a wake only means "look again").
+pub const WAKE_EVENT_MAX: usize = 1;
+
+/// Publishes samples, stamping `sent_ns`.
+pub struct Sender<S: Service, T: Stamped> {
+    publisher: Publisher<S, T, ()>,
+    name: String,
+}
+
+impl<S: Service, T: Stamped> Sender<S, T> {
+    /// Stamps `sent_ns` and sends; returns the stamped sample.
+    pub fn send(&self, mut value: T) -> Result<T> {
+        value.set_sent_ns(monotonic_ns());
+        self.publisher
+            .send_copy(value)
+            .map_err(|e| ice("send on", &self.name, e))?;
+        Ok(value)
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// Receives samples in step order; anything else is a [`StepError`].
+pub struct Receiver<S: Service, T: Stamped> {
+    subscriber: Subscriber<S, T, ()>,
+    name: String,
+    expected: u64,
+}
+
+impl<S: Service, T: Stamped> Receiver<S, T> {
+    /// The next sample if one is buffered. It must carry the expected step.
+    pub fn try_next(&mut self) -> Result<Option<T>> {
+        let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| ice("receive on", &self.name, e))?
+        else {
+            return Ok(None);
+        };
+        let value = *sample.payload();
+        check_step(&self.name, self.expected, value.step())?;
+        self.expected += 1;
+        Ok(Some(value))
+    }
+
+    /// The step the next sample must carry.
+    pub fn expected(&self) -> u64 {
+        self.expected
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// How a process waits for its next input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitStrategy {
+    /// Block in the kernel right away.
+    Block,
+    /// Poll for this long, then block.
+    SpinThenBlock(Duration),
+}
+
+impl WaitStrategy {
+    /// `block` or `spin:<us>` (e.g. `spin:20`).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "block" => Some(Self::Block),
+            _ => s
+                .strip_prefix("spin:")
+                .and_then(|us| us.parse::<u64>().ok())
+                .map(|us| Self::SpinThenBlock(Duration::from_micros(us))),
+        }
+    }
+}
+
+impl std::fmt::Display for WaitStrategy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Block => f.write_str("block"),
+            Self::SpinThenBlock(d) => write!(f, "spin:{}", d.as_micros()),
+        }
+    }
+}
+
+/// The listening side of a process's wake-up event.
+pub struct Inbox<S: Service> {
+    listener: Listener<S>,
+    name: String,
+    wait: WaitStrategy,
+}
+
+impl<S: Service> Inbox<S> {
+    /// Calls `poll` until it yields a value: first at once, then spinning (if the strategy
+    /// says so), then blocking on the event. Every `tick` (at most) `on_tick` runs, e.g. to send
+    /// a heartbeat or notice a dead parent; termination ends the wait.
+    pub fn wait_for<T>(
+        &self,
+        mut poll: impl FnMut() -> Result<Option<T>>,
+        tick: Duration,
+        mut on_tick: impl FnMut() -> Result<()>,
+    ) -> Result<T> {
+        if let Some(v) = poll()? {
+            return Ok(v);
+        }
+        if let WaitStrategy::SpinThenBlock(spin) = self.wait {
+            let start = Instant::now();
+            while start.elapsed() < spin {
+                std::hint::spin_loop();
+                if let Some(v) = poll()? {
+                    return Ok(v);
+                }
+            }
+        }
+        loop {
+            if termination_requested() {
+                return Err(BusError::Terminated);
+            }
+            match self.listener.timed_wait(|_| {}, tick) {
+                Ok(_) => {}
+                // A signal interrupted the wait: look at the flag above.
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(ice("wait on", &self.name, e)),
+            }
+            if let Some(v) = poll()? {
+                return Ok(v);
+            }
+            on_tick()?;
+        }
+    }
+
+    /// Consumes pending notifications without blocking.
+    pub fn drain(&self) -> Result<()> {
+        self.listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(|e| ice("wait on", &self.name, e))
+    }
+
+    pub fn strategy(&self) -> WaitStrategy {
+        self.wait
+    }
+}
+
+/// The notifying side: wakes one process's [`Inbox`].
+pub struct Waker<S: Service> {
+    notifier: Notifier<S>,
+    name: String,
+}
+
+impl<S: Service> Waker<S> {
+    pub fn wake(&self) -> Result<()> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| ice("notify", &self.name, e))
+    }
+}
+
+/// Names (`cosim/<run>/...`) of the live and dead nodes of `run` on this host.
+pub fn nodes_of_run<S: Service>(run: &RunId) -> Vec<(String, bool)> {
+    let prefix = run.service("");
+    let mut found = Vec::new();
+    let _ = Node::<S>::list(Config::global_config(), |state| {
+        let (details, alive) = match &state {
+            NodeState::Alive(v) => (v.details().clone(), true),
+            NodeState::Dead(v) => (v.details().clone(), false),
+            _ => (None, false),
+        };
+        if let Some(d) = details {
+            let name = d.name().to_string();
+            if name.starts_with(&prefix) {
+                found.push((name, alive));
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+/// Removes the stale resources of every dead node of `run`; returns how many were removed.
+pub fn cleanup_dead_nodes_of_run<S: Service>(run: &RunId) -> usize {
+    let prefix = run.service("");
+    let mut dead = Vec::new();
+    let _ = Node::<S>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(v) = state {
+            if v.details()
+                .as_ref()
+                .is_some_and(|d| d.name().to_string().starts_with(&prefix))
+            {
+                dead.push(v);
+            }
+        }
+        CallbackProgression::Continue
+    });
+    dead.into_iter()
+        .filter(|_| true)
+        .map(|v| v.blocking_remove_stale_resources(Duration::from_millis(500)))
+        .filter(|r| r.is_ok())
+        .count()
+}
+
+/// Names of the services of `run` that still exist on this host.
+pub fn services_of_run<S: Service>(run: &RunId) -> Vec<String> {
+    let prefix = run.service("");
+    let mut found = Vec::new();
+    let _ = S::list(Config::global_config(), |details| {
+        let name = details.static_details.name().to_string();
+        if name.starts_with(&prefix) {
+            found.push(name);
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_other_than_the_expected_one_are_typed_errors() {
+        assert!(check_step("s", 5, 5).is_ok());
+        assert!(matches!(check_step("s", 5, 7), Err(StepError::Gap { .. })));
+        assert!(matches!(
+            check_step("s", 5, 4),
+            Err(StepError::Duplicate { .. })
+        ));
+        assert!(matches!(check_step("s", 5, 1), Err(StepError::Stale { .. })));
+        assert!(matches!(check_step("s", 0, 3), Err(StepError::Gap { .. })));
+    }
+
+    #[test]
+    fn a_gap_on_the_wire_is_rejected_not_used() {
+        use crate::signals::Reference;
+        let run = RunId::new(&format!("port-test-{}", std::process::id())).unwrap();
+        let qos = Qos {
+            max_publishers: 1,
+            max_subscribers: 1,
+            max_nodes: 2,
+            max_buffer: 8,
+            history: 0,
+            safe_overflow: false,
+        };
+        let bus = Bus::<ipc::Service>::new(&run, "test").unwrap();
+        let mut rx = bus.receiver::<Reference>("reference", &qos, 8, 0).unwrap();
+        let tx = bus.sender::<Reference>("reference", &qos, Duration::from_secs(1)).unwrap();
+        for step in [0, 1, 3] {
+            tx.send(Reference { step, ..Default::default() }).unwrap();
+        }
+        assert_eq!(rx.try_next().unwrap().unwrap().step, 0);
+        let sent = rx.try_next().unwrap().unwrap();
+        assert!(sent.sent_ns > 0 && sent.sent_ns <= monotonic_ns());
+        let err = rx.try_next().unwrap_err();
+        assert!(matches!(err, BusError::Step(StepError::Gap { expected: 2, got: 3, .. })), "{err}");
+        assert!(rx.try_next().unwrap().is_none());
+        drop((rx, tx));
+        assert!(services_of_run::<ipc::Service>(&run).is_empty());
+        assert_eq!(nodes_of_run::<ipc::Service>(&run).len(), 1);
+        drop(bus);
+        assert!(services_of_run::<ipc::Service>(&run).is_empty());
+        assert!(nodes_of_run::<ipc::Service>(&run).is_empty());
+    }
+
+    #[test]
+    fn wait_strategies_parse() {
+        assert_eq!(WaitStrategy::parse("block"), Some(WaitStrategy::Block));
+        assert_eq!(
+            WaitStrategy::parse("spin:20"),
+            Some(WaitStrategy::SpinThenBlock(Duration::from_micros(20)))
+        );
+        assert_eq!(WaitStrategy::parse("spin"), None);
+    }
+}
