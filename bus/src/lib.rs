@@ -10,6 +10,7 @@
 pub mod lockstep;
 pub mod names;
 pub mod port;
+pub mod process;
 pub mod signals;
 
 pub use names::RunId;

@@ -511,3 +511,31 @@ impl<S: Service> DisturbanceLink<S> {
         self.wakers.iter().try_for_each(|w| w.wake())
     }
 }
+
+/// Which controller is active at each step: the scenario's schedule plus swaps received at run
+/// time (same rule as the in-process loop: the last swap with `step <= k` wins).
+#[derive(Debug, Clone, Default)]
+pub struct Schedule {
+    initial: usize,
+    swaps: Vec<(u64, usize)>,
+}
+
+impl Schedule {
+    pub fn new(initial: usize, mut swaps: Vec<(u64, usize)>) -> Self {
+        swaps.sort_by_key(|s| s.0);
+        Self { initial, swaps }
+    }
+
+    pub fn add(&mut self, step: u64, to: usize) {
+        self.swaps.push((step, to));
+        self.swaps.sort_by_key(|s| s.0);
+    }
+
+    pub fn active_at(&self, step: u64) -> usize {
+        self.swaps
+            .iter()
+            .take_while(|s| s.0 <= step)
+            .last()
+            .map_or(self.initial, |s| s.1)
+    }
+}

@@ -5,6 +5,8 @@
 //! controller fed the same inputs therefore takes over without a bump, and saturation never
 //! winds up an integrator.
 
+#[cfg(feature = "ecu")]
+pub mod ecu;
 pub mod metrics;
 pub mod pid;
 

@@ -2,6 +2,8 @@
 //! ([`profile`]), wind and road slope ([`signal`], [`gusts`]) and their composition
 //! ([`environment`]). Nothing here does I/O; drive-cycle files are parsed from text the caller read.
 
+#[cfg(feature = "ecu")]
+pub mod ecu;
 pub mod environment;
 pub mod gusts;
 pub mod profile;

@@ -2,6 +2,8 @@
 //!
 //! A pure core: [`Vehicle`] is a plain struct with a [`Vehicle::step`] method and no I/O.
 
+#[cfg(feature = "ecu")]
+pub mod ecu;
 pub mod params;
 pub mod vehicle;
 

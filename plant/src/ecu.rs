@@ -1,0 +1,108 @@
+//! The plant ECU: moves signals between the bus and [`Vehicle::step`](crate::Vehicle::step),
+//! nothing else. The protocol (who waits for whom) is `bus::lockstep`.
+
+use crate::{PlantConfig, PlantError, PlantInput, VehicleOutput};
+use bus::lockstep::{PlantLink, Schedule};
+use bus::process::EcuEnv;
+use bus::{plant_status, BusError, Ipc, PlantOutput, NO_CONTROLLER};
+use serde::{Deserialize, Serialize};
+
+/// The plant's part of a resolved scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantEcuConfig {
+    pub ts_s: f64,
+    pub steps: u64,
+    pub plant: PlantConfig,
+    /// Number of controller instances (all answer every step).
+    pub controllers: usize,
+    /// Active controller at step 0 and scheduled swaps (step, controller).
+    pub active: usize,
+    pub swaps: Vec<(u64, usize)>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EcuError {
+    #[error("{0}")]
+    Bus(#[source] BusError),
+    #[error("building the plant: {0}")]
+    Build(PlantError),
+    #[error("plant rejected the command at step {step}: {source}")]
+    Step { step: u64, source: PlantError },
+    #[error("config: {0}")]
+    Config(String),
+}
+
+impl From<BusError> for EcuError {
+    fn from(e: BusError) -> Self {
+        EcuError::Bus(e)
+    }
+}
+
+/// y(k) on the wire, with the command applied over [t_{k-1}, t_k).
+fn to_wire(step: u64, y: &VehicleOutput, applied: (f64, u32, u64), status: u32) -> PlantOutput {
+    PlantOutput {
+        step,
+        sent_ns: 0,
+        t_s: y.t_s,
+        v_mps: y.v_mps,
+        a_mps2: y.a_mps2,
+        wheel_speed_radps: y.wheel_speed_radps,
+        x_m: y.x_m,
+        soc: y.soc,
+        battery_current_a: y.battery_current_a,
+        battery_voltage_v: y.battery_voltage_v,
+        motor_torque_nm: y.motor_torque_nm,
+        brake_torque_nm: y.brake_torque_nm,
+        throttle_pct: y.throttle_pct,
+        brake_pct: y.brake_pct,
+        u_applied_pct: applied.0,
+        battery_energy_j: y.battery_energy_j,
+        command_recv_ns: applied.2,
+        applied_controller: applied.1,
+        status,
+    }
+}
+
+/// Runs the plant ECU in lockstep until the supervisor's STOP.
+pub fn run(env: &EcuEnv, cfg: &PlantEcuConfig) -> Result<(), EcuError> {
+    let mut vehicle = cfg.plant.build().map_err(EcuError::Build)?;
+    let mut schedule = Schedule::new(cfg.active, cfg.swaps.clone());
+    let mut link = PlantLink::<Ipc>::open(&env.run, cfg.controllers, env.wait)?;
+    link.ecu.ready(env.connect_timeout)?;
+    let mut applied = (0.0, NO_CONTROLLER, 0);
+    for step in 0..=cfg.steps {
+        let last = step == cfg.steps;
+        let status = if last { plant_status::FINAL } else { 0 };
+        link.publish(to_wire(step, &vehicle.output(), applied, status))?;
+        if last {
+            break;
+        }
+        for (at, to) in link.ecu.take_swaps() {
+            schedule.add(at, to as usize);
+        }
+        let active = schedule.active_at(step);
+        let input = link.inputs(step, active)?;
+        let u = PlantInput {
+            u_pct: input.command.u_pct,
+            wind_mps: input.disturbance.wind_mps,
+            slope_rad: input.disturbance.slope_rad,
+        };
+        vehicle
+            .step(&u, cfg.ts_s)
+            .map_err(|source| EcuError::Step { step, source })?;
+        applied = (u.u_pct, active as u32, input.command_recv_ns);
+    }
+    link.ecu.linger()?;
+    Ok(())
+}
+
+/// `plant-ecu` / `supervisor ecu plant`: reads the process contract and runs.
+pub fn main(args: impl IntoIterator<Item = String>) -> std::process::ExitCode {
+    bus::process::ecu_main("plant", args, |env| {
+        let text = env.config_text().map_err(EcuError::Config)?;
+        let cfg: PlantEcuConfig = serde_json::from_str(&text)
+            .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
+        run(env, &cfg)
+    })
+}
