@@ -157,7 +157,7 @@ impl<S: Service> Ecu<S> {
     pub fn open(run: &RunId, role: Role, wait: WaitStrategy) -> Result<Self> {
         let bus = Bus::<S>::new(run, &role.name())?;
         let inbox = bus.inbox(&role.inbox(), wait)?;
-        let control = bus.receiver(signal::RUN_CONTROL, &CONTROL_QOS, CONTROL_QOS.max_buffer, 0)?;
+        let control = bus.unchecked_receiver(signal::RUN_CONTROL, &CONTROL_QOS, CONTROL_QOS.max_buffer)?;
         let heartbeat = bus.sender(signal::HEARTBEAT, &HEARTBEAT_QOS, SEND_GIVE_UP)?;
         Ok(Self {
             bus,

@@ -237,7 +237,21 @@ impl<S: Service> Bus<S> {
             subscriber,
             name,
             expected: first_step,
+            checked: true,
         })
+    }
+
+    /// A subscriber that does not check steps: for signals with several publishers
+    /// (heartbeats, run control seen by a monitor).
+    pub fn unchecked_receiver<T: Stamped>(
+        &self,
+        signal: &str,
+        qos: &Qos,
+        buffer: usize,
+    ) -> Result<Receiver<S, T>> {
+        let mut r = self.receiver(signal, qos, buffer, 0)?;
+        r.checked = false;
+        Ok(r)
     }
 
     fn event(&self, signal: &str) -> Result<(String, iceoryx2::service::port_factory::event::PortFactory<S>)> {
@@ -304,6 +318,7 @@ pub struct Receiver<S: Service, T: Stamped> {
     subscriber: Subscriber<S, T, ()>,
     name: String,
     expected: u64,
+    checked: bool,
 }
 
 impl<S: Service, T: Stamped> Receiver<S, T> {
@@ -317,8 +332,10 @@ impl<S: Service, T: Stamped> Receiver<S, T> {
             return Ok(None);
         };
         let value = *sample.payload();
-        check_step(&self.name, self.expected, value.step())?;
-        self.expected += 1;
+        if self.checked {
+            check_step(&self.name, self.expected, value.step())?;
+            self.expected += 1;
+        }
         Ok(Some(value))
     }
 

@@ -28,7 +28,31 @@ enum Command {
         /// What to measure.
         #[arg(value_enum)]
         what: BenchTarget,
+        #[command(flatten)]
+        lockstep: LockstepBenchArgs,
     },
+    /// Runs one ECU of a network (started by `run`; see `bus::process` for the contract).
+    #[command(hide = true)]
+    Ecu {
+        /// plant, disturbance, controller (or pong for the benchmark).
+        role: String,
+        /// --run-id ID --config FILE (default: the COSIM_* environment).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+}
+
+#[derive(clap::Args)]
+struct LockstepBenchArgs {
+    /// Wait strategy of the final (machine-readable) line: `block` or `spin:<us>`.
+    #[arg(long, default_value_t = bus::process::DEFAULT_WAIT.to_string())]
+    wait: String,
+    /// Lockstep steps per measurement (the bare ping-pong does up to 100,000 round trips).
+    #[arg(long, default_value_t = 180_000)]
+    steps: u64,
+    /// Also measure these strategies first (comma separated), e.g. `block,spin:20,spin:50`.
+    #[arg(long, value_delimiter = ',')]
+    compare: Vec<String>,
 }
 
 #[derive(clap::Args)]
@@ -44,12 +68,23 @@ struct RunArgs {
     /// Make this controller active: a name from the scenario, or a kind (pid, ...) with defaults.
     #[arg(long)]
     controller: Option<String>,
+    /// How ECUs wait for their inputs: `block` or `spin:<us>` (spin, then block).
+    #[arg(long, default_value_t = bus::process::DEFAULT_WAIT.to_string())]
+    wait: String,
+    /// Run id namespacing the run's iceoryx2 services (default: unique per run).
+    #[arg(long)]
+    run_id: Option<String>,
+    /// How long every ECU has to connect before step 0.
+    #[arg(long, default_value_t = 10_000)]
+    connect_timeout_ms: u64,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum BenchTarget {
     /// Plant substeps per second and the in-process WLTC time.
     Plant,
+    /// Multi-process lockstep step time against a bare two-process iceoryx2 ping-pong.
+    Lockstep,
 }
 
 pub fn main() -> ExitCode {
@@ -63,9 +98,11 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),
-        Command::Bench { what } => match what {
+        Command::Bench { what, lockstep } => match what {
             BenchTarget::Plant => bench_plant(),
+            BenchTarget::Lockstep => bench_lockstep(lockstep),
         },
+        Command::Ecu { role, args } => return ecu(&role, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -86,11 +123,21 @@ fn load(path: &Path, controller: Option<&str>) -> Result<Scenario> {
 
 fn run(args: RunArgs) -> Result<()> {
     let sc = load(&args.scenario, args.controller.as_deref())?;
+    if !args.in_process {
+        return run_network(&args, &sc);
+    }
     let started = Instant::now();
     let mut rec = Recorder::create(&args.out, &sc)
         .with_context(|| format!("creating output directory {}", args.out.display()))?;
     let mut io_error = None;
+    let mut steps = supervisor::timing::Latency::default();
+    let mut last = Instant::now();
     let result = sim::run(&sc, |s| {
+        let now = Instant::now();
+        if s.step > 0 {
+            steps.record((now - last).as_nanos() as u64);
+        }
+        last = now;
         if io_error.is_none() {
             io_error = rec.add(s).err();
         }
@@ -108,6 +155,19 @@ fn run(args: RunArgs) -> Result<()> {
         .finish(&sc)
         .with_context(|| format!("writing results to {}", args.out.display()))?;
     let wall_s = started.elapsed().as_secs_f64();
+    let timing = supervisor::timing::TimingReport {
+        mode: "in-process".into(),
+        transport: "none".into(),
+        wait: "none".into(),
+        steps: sc.steps,
+        wall_s,
+        step_wall_us: steps.percentiles(),
+        steps_per_s: sc.steps as f64 / wall_s,
+        links: None,
+        ecus: Vec::new(),
+        deadline_misses: 0,
+    };
+    supervisor::record::write_json(&args.out.join("timing.json"), &timing)?;
     println!(
         "{}: mse={:.4} iae={:.2} energy={:.3} kWh ({}) sim={:.1} s wall={:.2} s ({:.0}x realtime) mode=in-process out={}",
         sc.name,
@@ -125,4 +185,89 @@ fn run(args: RunArgs) -> Result<()> {
 
 fn bench_plant() -> Result<()> {
     anyhow::bail!("bench plant: not built yet")
+}
+
+fn wait_strategy(s: &str) -> Result<bus::WaitStrategy> {
+    bus::WaitStrategy::parse(s)
+        .with_context(|| format!("--wait `{s}`: expected `block` or `spin:<us>`"))
+}
+
+/// `run` without `--in-process`: every ECU its own process, in lockstep.
+fn run_network(args: &RunArgs, sc: &Scenario) -> Result<()> {
+    use supervisor::network::{self, NetworkOptions};
+    bus::port::quiet_iceoryx_log();
+    bus::port::install_termination_handler();
+    let run_id = match &args.run_id {
+        Some(id) => bus::RunId::new(id)?,
+        None => bus::RunId::new(&format!(
+            "r{}x{:x}",
+            std::process::id(),
+            bus::monotonic_ns() % (1 << 40)
+        ))?,
+    };
+    let opts = NetworkOptions {
+        exe: std::env::current_exe().context("locating the supervisor binary")?,
+        run_id,
+        wait: wait_strategy(&args.wait)?,
+        connect_timeout: std::time::Duration::from_millis(args.connect_timeout_ms),
+    };
+    let started = Instant::now();
+    let mut rec = Recorder::create(&args.out, sc)
+        .with_context(|| format!("creating output directory {}", args.out.display()))?;
+    let timing = match network::run(sc, &opts, &mut rec) {
+        Ok(t) => t,
+        Err(e) => {
+            let msg = e.to_string();
+            let _ = rec.fail(&msg);
+            return Err(e).context(format!(
+                "running {} as ECU network (run {}); trace up to the failure in {}",
+                args.scenario.display(),
+                opts.run_id,
+                args.out.join("trace.csv").display()
+            ));
+        }
+    };
+    let m = rec
+        .finish(sc)
+        .with_context(|| format!("writing results to {}", args.out.display()))?;
+    supervisor::record::write_json(&args.out.join("timing.json"), &timing)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    println!(
+        "{}: mse={:.4} iae={:.2} energy={:.3} kWh ({}) sim={:.1} s wall={:.2} s ({:.0}x realtime) mode=multi-process out={}",
+        sc.name,
+        m.mse,
+        m.iae,
+        m.energy_kwh,
+        m.wh_per_km.map_or("-".into(), |w| format!("{w:.1} Wh/km")),
+        sc.steps as f64 * sc.ts_s,
+        wall_s,
+        sc.steps as f64 * sc.ts_s / wall_s,
+        args.out.display()
+    );
+    println!("{}", timing.summary());
+    Ok(())
+}
+
+fn ecu(role: &str, args: Vec<String>) -> ExitCode {
+    match role {
+        "plant" => plant::ecu::main(args),
+        "disturbance" => disturbance::ecu::main(args),
+        "controller" => controller::ecu::main(args),
+        "pong" => supervisor::bench_lockstep::pong_main(args),
+        other => {
+            eprintln!("error: unknown ECU role `{other}` (plant, disturbance, controller)");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn bench_lockstep(a: LockstepBenchArgs) -> Result<()> {
+    bus::port::quiet_iceoryx_log();
+    let exe = std::env::current_exe().context("locating the supervisor binary")?;
+    let compare = a
+        .compare
+        .iter()
+        .map(|w| wait_strategy(w))
+        .collect::<Result<Vec<_>>>()?;
+    supervisor::bench_lockstep::run(&exe, wait_strategy(&a.wait)?, a.steps, &compare)
 }

@@ -1,8 +1,14 @@
 //! The supervisor: scenario files, the in-process closed loop, the recorder, and (in the
 //! binary) the CLI users run.
 
+pub mod bench_lockstep;
+pub mod collect;
+pub mod launch;
+pub mod network;
 pub mod record;
 pub mod scenario;
 pub mod sim;
+pub mod timing;
+pub mod watch;
 
 pub use scenario::Scenario;

@@ -1,0 +1,183 @@
+//! Starting and stopping ECU processes.
+//!
+//! Each ECU is started with the process contract of `bus::process` (environment variables,
+//! a JSON config file) and PR_SET_PDEATHSIG = SIGTERM, so it never outlives the supervisor.
+//! Exit status and CPU time are collected with `wait4`.
+
+use bus::lockstep::Role;
+use bus::process::{ENV_CONFIG, ENV_CONNECT_TIMEOUT_MS, ENV_CONTROLLER_INDEX, ENV_ROLE, ENV_RUN_ID, ENV_WAIT};
+use bus::{RunId, WaitStrategy};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("{label}: cannot start `{program}`: {source}")]
+    Spawn {
+        label: String,
+        program: String,
+        source: std::io::Error,
+    },
+}
+
+/// How to start one ECU.
+#[derive(Debug, Clone)]
+pub struct EcuCommand {
+    /// Human name, e.g. `plant` or `controller "pid"`.
+    pub label: String,
+    pub role: Role,
+    pub program: PathBuf,
+    pub args: Vec<String>,
+}
+
+/// How a child ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    Code(i32),
+    Signal(i32),
+}
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Exit::Code(c) => write!(f, "exited with status {c}"),
+            Exit::Signal(s) => write!(f, "was killed by signal {s}{}", signal_name(*s)),
+        }
+    }
+}
+
+fn signal_name(s: i32) -> &'static str {
+    match s {
+        libc::SIGKILL => " (SIGKILL)",
+        libc::SIGTERM => " (SIGTERM)",
+        libc::SIGSEGV => " (SIGSEGV)",
+        libc::SIGABRT => " (SIGABRT)",
+        libc::SIGINT => " (SIGINT)",
+        _ => "",
+    }
+}
+
+/// A running (or reaped) ECU process.
+#[derive(Debug)]
+pub struct EcuProcess {
+    pub label: String,
+    pub role: Role,
+    pub pid: i32,
+    pub exit: Option<(Exit, Instant)>,
+    /// User + system CPU time, known once reaped.
+    pub cpu: Duration,
+}
+
+/// Starts `cmd` with the process contract.
+pub fn spawn(
+    cmd: &EcuCommand,
+    run: &RunId,
+    config: &Path,
+    wait: WaitStrategy,
+    connect_timeout: Duration,
+) -> Result<EcuProcess, LaunchError> {
+    let mut c = Command::new(&cmd.program);
+    c.args(&cmd.args)
+        .env(ENV_RUN_ID, run.as_str())
+        .env(ENV_CONFIG, config)
+        .env(ENV_WAIT, wait.to_string())
+        .env(ENV_CONNECT_TIMEOUT_MS, connect_timeout.as_millis().to_string())
+        .stdin(Stdio::null());
+    match cmd.role {
+        Role::Plant => c.env(ENV_ROLE, "plant"),
+        Role::Disturbance => c.env(ENV_ROLE, "disturbance"),
+        Role::Controller(i) => c
+            .env(ENV_ROLE, "controller")
+            .env(ENV_CONTROLLER_INDEX, i.to_string()),
+    };
+    // ECUs must not write on the supervisor's stdout (it carries results): send theirs to stderr.
+    if let Ok(fd) = std::os::fd::AsFd::as_fd(&std::io::stderr()).try_clone_to_owned() {
+        c.stdout(Stdio::from(fd));
+    }
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: the closure only calls async-signal-safe functions (prctl, getppid, _exit).
+    unsafe {
+        c.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0);
+            // The parent may have died before prctl took effect.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    let child = c.spawn().map_err(|source| LaunchError::Spawn {
+        label: cmd.label.clone(),
+        program: std::iter::once(cmd.program.display().to_string())
+            .chain(cmd.args.iter().cloned())
+            .collect::<Vec<_>>()
+            .join(" "),
+        source,
+    })?;
+    let pid = child.id() as i32;
+    // We reap with wait4 ourselves; the Child handle is not needed (dropping it does not kill).
+    drop(child);
+    Ok(EcuProcess {
+        label: cmd.label.clone(),
+        role: cmd.role,
+        pid,
+        exit: None,
+        cpu: Duration::ZERO,
+    })
+}
+
+impl EcuProcess {
+    /// Reaps the process if it has exited; returns true if it has (now or before).
+    pub fn try_reap(&mut self) -> bool {
+        if self.exit.is_some() {
+            return true;
+        }
+        let mut status = 0;
+        // SAFETY: rusage is plain data written by the kernel.
+        let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: wait4 on our own child with valid out-pointers.
+        let r = unsafe { libc::wait4(self.pid, &mut status, libc::WNOHANG, &mut ru) };
+        if r != self.pid {
+            return false;
+        }
+        let exit = if libc::WIFSIGNALED(status) {
+            Exit::Signal(libc::WTERMSIG(status))
+        } else {
+            Exit::Code(libc::WEXITSTATUS(status))
+        };
+        let tv = |t: libc::timeval| Duration::new(t.tv_sec as u64, t.tv_usec as u32 * 1000);
+        self.cpu = tv(ru.ru_utime) + tv(ru.ru_stime);
+        self.exit = Some((exit, Instant::now()));
+        true
+    }
+
+    pub fn signal(&self, sig: i32) {
+        if self.exit.is_none() {
+            // SAFETY: kill on our own unreaped child (its pid cannot have been reused).
+            unsafe { libc::kill(self.pid, sig) };
+        }
+    }
+}
+
+/// Waits up to `grace` for every process to exit, then SIGKILLs and reaps the rest.
+pub fn stop_all(procs: &mut [EcuProcess], grace: Duration) {
+    let deadline = Instant::now() + grace;
+    while Instant::now() < deadline {
+        if procs.iter_mut().all(|p| p.try_reap()) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    for p in procs.iter_mut() {
+        if !p.try_reap() {
+            p.signal(libc::SIGKILL);
+        }
+    }
+    for p in procs.iter_mut() {
+        while !p.try_reap() {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}

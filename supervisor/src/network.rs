@@ -1,0 +1,353 @@
+//! The multi-process run: starts the ECUs, holds the connect barrier, records every sample
+//! through the same [`Recorder`] as the in-process run (so `trace.csv` is byte-identical),
+//! watches liveness, stops the ECUs and leaves no iceoryx2 resources of the run behind.
+//!
+//! The supervisor is off the per-step path: it reads the buffered samples about every
+//! millisecond; a full buffer blocks the publisher (backpressure), so no sample is ever lost.
+
+use crate::collect::{CollectError, Collector};
+use crate::launch::{self, EcuCommand, EcuProcess, LaunchError};
+use crate::record::Recorder;
+use crate::scenario::Scenario;
+use crate::timing::{EcuReport, LinkReport, TimingReport};
+use crate::watch::{Fault, Watch};
+use bus::lockstep::{self, command_signal, Role, BUFFER, CONTROL_QOS, DATA_QOS, HEARTBEAT_QOS};
+use bus::names::signal;
+use bus::port::{Bus, Receiver, Sender, Waker};
+use bus::{run_control, BusError, Ipc, RunControl, RunId, WaitStrategy};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// How the supervisor runs a network.
+#[derive(Debug, Clone)]
+pub struct NetworkOptions {
+    /// The binary built-in ECUs are started from (`<exe> ecu <role>`).
+    pub exe: PathBuf,
+    pub run_id: RunId,
+    pub wait: WaitStrategy,
+    pub connect_timeout: Duration,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum NetworkError {
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    #[error("bus: {0}")]
+    Bus(#[from] BusError),
+    #[error("recording: {0}")]
+    Collect(#[from] CollectError),
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("{0}")]
+    Config(String),
+    #[error("{fault}; recorded {recorded} of {steps} steps (t = {t_s} s); stopped the other ECUs")]
+    Fault {
+        fault: Fault,
+        recorded: u64,
+        steps: u64,
+        t_s: f64,
+    },
+    #[error("ECU(s) {missing} did not connect within {timeout:?}")]
+    NotConnected { missing: String, timeout: Duration },
+    #[error("ECU {label} (pid {pid}) {exit} at the end of the run")]
+    BadExit {
+        label: String,
+        pid: i32,
+        exit: launch::Exit,
+    },
+    #[error("interrupted (SIGINT/SIGTERM)")]
+    Interrupted,
+}
+
+/// A directory for the ECU configs of one run, removed on drop.
+struct RunDir(PathBuf);
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn write_config(dir: &Path, name: &str, value: &impl serde::Serialize) -> Result<PathBuf, NetworkError> {
+    let path = dir.join(name);
+    let text = serde_json::to_string_pretty(value).map_err(|e| NetworkError::Config(e.to_string()))?;
+    std::fs::write(&path, text)?;
+    Ok(path)
+}
+
+/// The ECUs of a scenario: what to start and with which config.
+fn plan(sc: &Scenario, opts: &NetworkOptions, dir: &Path) -> Result<Vec<(EcuCommand, PathBuf)>, NetworkError> {
+    let n = sc.controllers.len();
+    if n > lockstep::MAX_CONTROLLERS {
+        return Err(NetworkError::Config(format!(
+            "{}: {n} controllers, at most {} can run as ECUs",
+            sc.file.display(),
+            lockstep::MAX_CONTROLLERS
+        )));
+    }
+    let builtin = |role: &str| (opts.exe.clone(), vec!["ecu".to_string(), role.to_string()]);
+    let mut out = Vec::new();
+    let plant = plant::ecu::PlantEcuConfig {
+        ts_s: sc.ts_s,
+        steps: sc.steps,
+        plant: sc.plant.clone(),
+        controllers: n,
+        active: sc.active,
+        swaps: sc.swaps.iter().map(|s| (s.step, s.to)).collect(),
+    };
+    let (program, args) = builtin("plant");
+    out.push((
+        EcuCommand { label: "plant".into(), role: Role::Plant, program, args },
+        write_config(dir, "plant.json", &plant)?,
+    ));
+    let dist = disturbance::ecu::DisturbanceEcuConfig {
+        ts_s: sc.ts_s,
+        steps: sc.steps,
+        environment: sc.environment.clone(),
+        controllers: n,
+    };
+    let (program, args) = builtin("disturbance");
+    out.push((
+        EcuCommand { label: "disturbance".into(), role: Role::Disturbance, program, args },
+        write_config(dir, "disturbance.json", &dist)?,
+    ));
+    for (i, c) in sc.controllers.iter().enumerate() {
+        let cfg = controller::ecu::ControllerEcuConfig {
+            ts_s: sc.ts_s,
+            steps: sc.steps,
+            index: i as u32,
+            name: c.name.clone(),
+            spec: c.spec.clone(),
+        };
+        let (program, args) = match &c.command {
+            Some(cmd) => (PathBuf::from(&cmd[0]), cmd[1..].to_vec()),
+            None => builtin("controller"),
+        };
+        out.push((
+            EcuCommand {
+                label: format!("controller \"{}\"", c.name),
+                role: Role::Controller(i as u32),
+                program,
+                args,
+            },
+            write_config(dir, &format!("controller-{i}.json"), &cfg)?,
+        ));
+    }
+    Ok(out)
+}
+
+/// The supervisor's ports.
+struct Ports {
+    plant: Receiver<Ipc, bus::PlantOutput>,
+    reference: Receiver<Ipc, bus::Reference>,
+    disturbance: Receiver<Ipc, bus::Disturbance>,
+    commands: Vec<Receiver<Ipc, bus::Command>>,
+    heartbeat: Receiver<Ipc, bus::Heartbeat>,
+    control: Sender<Ipc, RunControl>,
+    wakers: Vec<Waker<Ipc>>,
+    /// Kept last so the node outlives every port (fields drop in order).
+    _bus: Bus<Ipc>,
+}
+
+impl Ports {
+    fn open(run: &RunId, controllers: usize) -> Result<Self, BusError> {
+        let bus = Bus::<Ipc>::new(run, "supervisor")?;
+        let mut roles = vec![Role::Plant, Role::Disturbance];
+        roles.extend((0..controllers as u32).map(Role::Controller));
+        Ok(Self {
+            plant: bus.receiver(signal::PLANT_OUTPUT, &DATA_QOS, BUFFER, 0)?,
+            reference: bus.receiver(signal::REFERENCE, &DATA_QOS, BUFFER, 0)?,
+            disturbance: bus.receiver(signal::DISTURBANCE, &DATA_QOS, BUFFER, 0)?,
+            commands: (0..controllers as u32)
+                .map(|i| bus.receiver(&command_signal(i), &DATA_QOS, BUFFER, 0))
+                .collect::<Result<_, _>>()?,
+            heartbeat: bus.unchecked_receiver(signal::HEARTBEAT, &HEARTBEAT_QOS, HEARTBEAT_QOS.max_buffer)?,
+            control: bus.sender(signal::RUN_CONTROL, &CONTROL_QOS, lockstep::SEND_GIVE_UP)?,
+            wakers: roles
+                .iter()
+                .map(|r| bus.waker(&r.inbox()))
+                .collect::<Result<_, _>>()?,
+            _bus: bus,
+        })
+    }
+
+    fn send_control(&self, kind: u32) -> Result<(), BusError> {
+        self.control.send(RunControl { kind, ..Default::default() })?;
+        self.wakers.iter().try_for_each(|w| w.wake())
+    }
+
+    /// Moves every buffered sample into the collector.
+    fn drain(&mut self, col: &mut Collector, watch: &mut Watch) -> Result<(), NetworkError> {
+        while let Some(hb) = self.heartbeat.try_next()? {
+            watch.note(&hb);
+        }
+        while let Some(r) = self.reference.try_next()? {
+            col.push_reference(r);
+        }
+        while let Some(d) = self.disturbance.try_next()? {
+            col.push_disturbance(d);
+        }
+        for rx in &mut self.commands {
+            while let Some(c) = rx.try_next()? {
+                col.push_command(c)?;
+            }
+        }
+        while let Some(y) = self.plant.try_next()? {
+            col.push_plant(y);
+        }
+        Ok(())
+    }
+}
+
+/// Runs `sc` as a network of ECU processes, recording into `rec`.
+pub fn run(sc: &Scenario, opts: &NetworkOptions, rec: &mut Recorder) -> Result<TimingReport, NetworkError> {
+    let dir = RunDir(std::env::temp_dir().join(format!("cosim-{}", opts.run_id)));
+    std::fs::create_dir_all(&dir.0)?;
+    let plan = plan(sc, opts, &dir.0)?;
+    let mut ports = Ports::open(&opts.run_id, sc.controllers.len())?;
+    let started = Instant::now();
+    let mut procs: Vec<EcuProcess> = Vec::new();
+    for (cmd, config) in &plan {
+        match launch::spawn(cmd, &opts.run_id, config, opts.wait, opts.connect_timeout) {
+            Ok(p) => procs.push(p),
+            Err(e) => {
+                shutdown(&ports, &mut procs);
+                drop(ports);
+                cleanup(&opts.run_id);
+                return Err(e.into());
+            }
+        }
+    }
+    let mut watch = Watch::new(&opts.run_id, procs, started);
+    let mut col = Collector::new(sc.ts_s, sc.steps, sc.controllers.len());
+    let result = supervise(sc, opts, rec, &mut ports, &mut watch, &mut col, started);
+    shutdown(&ports, &mut watch.procs);
+    drop(ports);
+    cleanup(&opts.run_id);
+    let wall_s = result?;
+    for p in &watch.procs {
+        if let Some((exit, _)) = p.exit {
+            if exit != launch::Exit::Code(0) {
+                return Err(NetworkError::BadExit { label: p.label.clone(), pid: p.pid, exit });
+            }
+        }
+    }
+    Ok(report(sc, opts, &col, &watch, wall_s))
+}
+
+/// Barrier, stepping, recording; returns the wall time of the stepping phase.
+fn supervise(
+    sc: &Scenario,
+    opts: &NetworkOptions,
+    rec: &mut Recorder,
+    ports: &mut Ports,
+    watch: &mut Watch,
+    col: &mut Collector,
+    started: Instant,
+) -> Result<f64, NetworkError> {
+    let tick = Duration::from_millis(1);
+    let fault = |f: Fault, col: &Collector| NetworkError::Fault {
+        t_s: col.recorded() as f64 * sc.ts_s,
+        recorded: col.recorded(),
+        steps: sc.steps,
+        fault: f,
+    };
+    // Connect barrier: every ECU READY before START, so no sample is published unheard.
+    loop {
+        ports.drain(col, watch)?;
+        if let Some(f) = watch.check() {
+            return Err(fault(f, col));
+        }
+        let missing = watch.not_ready();
+        if missing.is_empty() {
+            break;
+        }
+        if started.elapsed() > opts.connect_timeout {
+            return Err(NetworkError::NotConnected { missing: missing.join(", "), timeout: opts.connect_timeout });
+        }
+        if bus::port::termination_requested() {
+            return Err(NetworkError::Interrupted);
+        }
+        std::thread::sleep(tick);
+    }
+    ports.send_control(run_control::START)?;
+    let stepping = Instant::now();
+    let mut failed: Option<NetworkError> = None;
+    while !col.finished() {
+        ports.drain(col, watch)?;
+        if let Err(e) = col.drain(|s| rec.add(s)) {
+            failed = Some(e.into());
+            break;
+        }
+        if col.finished() {
+            break;
+        }
+        if let Some(f) = watch.check() {
+            // Record what the others had already sent, then report.
+            let _ = ports.drain(col, watch);
+            let _ = col.drain(|s| rec.add(s));
+            failed = Some(fault(f, col));
+            break;
+        }
+        if bus::port::termination_requested() {
+            failed = Some(NetworkError::Interrupted);
+            break;
+        }
+        std::thread::sleep(tick);
+    }
+    rec.flush()?;
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    Ok(stepping.elapsed().as_secs_f64())
+}
+
+/// STOP, then a grace period, then SIGKILL for whatever is left.
+fn shutdown(ports: &Ports, procs: &mut [EcuProcess]) {
+    let _ = ports.send_control(run_control::STOP);
+    launch::stop_all(procs, Duration::from_millis(500));
+}
+
+/// Removes what dead ECUs of this run left (node files, port resources, services).
+fn cleanup(run: &RunId) {
+    let removed = bus::port::cleanup_dead_nodes_of_run::<Ipc>(run);
+    if removed > 0 {
+        tracing::info!(run = %run, removed, "removed stale iceoryx2 resources of dead ECUs");
+    }
+    let services = bus::port::services_of_run::<Ipc>(run);
+    let nodes = bus::port::nodes_of_run::<Ipc>(run);
+    if !services.is_empty() || !nodes.is_empty() {
+        tracing::warn!(run = %run, ?services, ?nodes, "iceoryx2 resources of the run remain");
+    }
+}
+
+fn report(sc: &Scenario, opts: &NetworkOptions, col: &Collector, watch: &Watch, wall_s: f64) -> TimingReport {
+    let l = &col.latency;
+    let stepping_s = col.stepping_ns() as f64 * 1e-9;
+    TimingReport {
+        mode: "lockstep".into(),
+        transport: "iceoryx2 ipc (shared memory + event)".into(),
+        wait: opts.wait.to_string(),
+        steps: sc.steps,
+        wall_s,
+        step_wall_us: l.step.percentiles(),
+        steps_per_s: if stepping_s > 0.0 { sc.steps as f64 / stepping_s } else { 0.0 },
+        links: Some(LinkReport {
+            plant_to_controller: l.plant_to_controller.percentiles(),
+            controller_to_plant: l.controller_to_plant.percentiles(),
+            sensor_to_actuator: l.sensor_to_actuator.percentiles(),
+            disturbance_lead: l.disturbance_lead.percentiles(),
+        }),
+        ecus: watch
+            .procs
+            .iter()
+            .map(|p| EcuReport {
+                name: p.label.clone(),
+                pid: p.pid,
+                exit: p.exit.map_or("running".into(), |(e, _)| e.to_string()),
+                cpu_s: p.cpu.as_secs_f64(),
+            })
+            .collect(),
+        deadline_misses: 0,
+    }
+}

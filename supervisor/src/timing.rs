@@ -1,0 +1,151 @@
+//! `timing.json`: per-step wall time and per-link latency percentiles, computed from the
+//! messages' own CLOCK_MONOTONIC stamps (`sent_ns`, `input_recv_ns`, `command_recv_ns`).
+
+use hdrhistogram::Histogram;
+use serde::Serialize;
+
+/// A latency distribution in nanoseconds (1 ns to 100 s, 3 significant digits).
+pub struct Latency(Histogram<u64>);
+
+impl Default for Latency {
+    fn default() -> Self {
+        Self(Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid bounds"))
+    }
+}
+
+/// Percentiles in microseconds.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct Percentiles {
+    pub samples: u64,
+    pub p50_us: f64,
+    pub p90_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    pub mean_us: f64,
+}
+
+impl Latency {
+    /// Records `later - earlier` (ns); a pair out of order (clock misuse) counts as 0.
+    pub fn record_span(&mut self, earlier_ns: u64, later_ns: u64) {
+        self.record(later_ns.saturating_sub(earlier_ns));
+    }
+
+    pub fn record(&mut self, ns: u64) {
+        self.0.saturating_record(ns.max(1));
+    }
+
+    pub fn percentiles(&self) -> Percentiles {
+        let h = &self.0;
+        if h.is_empty() {
+            return Percentiles::default();
+        }
+        let us = |ns: u64| ns as f64 / 1000.0;
+        Percentiles {
+            samples: h.len(),
+            p50_us: us(h.value_at_quantile(0.5)),
+            p90_us: us(h.value_at_quantile(0.9)),
+            p99_us: us(h.value_at_quantile(0.99)),
+            p999_us: us(h.value_at_quantile(0.999)),
+            max_us: us(h.max()),
+            mean_us: h.mean() / 1000.0,
+        }
+    }
+}
+
+/// The latencies a lockstep run measures.
+#[derive(Default)]
+pub struct LinkLatencies {
+    /// y(k) sent -> y(k+1) sent: the wall time of one lockstep step.
+    pub step: Latency,
+    /// y(k) sent -> received by the active controller.
+    pub plant_to_controller: Latency,
+    /// u(k) sent -> received by the plant.
+    pub controller_to_plant: Latency,
+    /// y(k) sent -> u(k) received by the plant (sensor to actuator).
+    pub sensor_to_actuator: Latency,
+    /// How far ahead of y(k) the disturbance d(k) was sent (lead, not delay).
+    pub disturbance_lead: Latency,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LinkReport {
+    pub plant_to_controller: Percentiles,
+    pub controller_to_plant: Percentiles,
+    pub sensor_to_actuator: Percentiles,
+    pub disturbance_lead: Percentiles,
+}
+
+/// One ECU's process facts.
+#[derive(Debug, Clone, Serialize)]
+pub struct EcuReport {
+    pub name: String,
+    pub pid: i32,
+    pub exit: String,
+    pub cpu_s: f64,
+}
+
+/// The content of `timing.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimingReport {
+    pub mode: String,
+    pub transport: String,
+    pub wait: String,
+    pub steps: u64,
+    pub wall_s: f64,
+    /// Wall time from y(0) to y(N) divided by N (multi-process), or per `step` call.
+    pub step_wall_us: Percentiles,
+    pub steps_per_s: f64,
+    pub links: Option<LinkReport>,
+    pub ecus: Vec<EcuReport>,
+    /// Lockstep never misses a deadline: it has none.
+    pub deadline_misses: u64,
+}
+
+impl TimingReport {
+    /// The one-line summary the CLI prints.
+    pub fn summary(&self) -> String {
+        let s = &self.step_wall_us;
+        let mut line = format!(
+            "timing: {} {} steps in {:.3} s ({:.0} steps/s), step p50 {:.1} us p99 {:.1} us max {:.0} us",
+            self.mode, self.steps, self.wall_s, self.steps_per_s, s.p50_us, s.p99_us, s.max_us
+        );
+        if let Some(l) = &self.links {
+            line += &format!(
+                "; plant->controller p50 {:.1} us p99 {:.1} us; controller->plant p50 {:.1} us p99 {:.1} us",
+                l.plant_to_controller.p50_us,
+                l.plant_to_controller.p99_us,
+                l.controller_to_plant.p50_us,
+                l.controller_to_plant.p99_us
+            );
+        }
+        line
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_a_known_distribution() {
+        let mut l = Latency::default();
+        for us in 1..=1000u64 {
+            l.record(us * 1000);
+        }
+        let p = l.percentiles();
+        assert_eq!(p.samples, 1000);
+        // 3 significant digits: within 0.1 % of the exact order statistics.
+        assert!((p.p50_us - 500.0).abs() <= 0.5, "{p:?}");
+        assert!((p.p99_us - 990.0).abs() <= 1.0, "{p:?}");
+        assert!((p.max_us - 1000.0).abs() <= 1.0, "{p:?}");
+        assert!((p.mean_us - 500.5).abs() <= 0.5, "{p:?}");
+    }
+
+    #[test]
+    fn out_of_order_stamps_do_not_underflow() {
+        let mut l = Latency::default();
+        l.record_span(10, 5);
+        assert_eq!(l.percentiles().samples, 1);
+    }
+}

@@ -1,0 +1,145 @@
+//! Liveness of the ECUs: process exit (wait4), heartbeats, and iceoryx2 node liveness.
+
+use crate::launch::{EcuProcess, Exit};
+use bus::lockstep::Role;
+use bus::{ecu_state, Heartbeat, Ipc, RunId};
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// An ECU whose heartbeat stops this long while the run goes on is reported as stalled.
+pub const SILENCE: Duration = Duration::from_secs(3);
+/// How often the iceoryx2 node list is read.
+const NODE_CHECK: Duration = Duration::from_millis(250);
+
+/// Why the supervisor stopped a run.
+#[derive(Debug, Clone)]
+pub enum Fault {
+    Died {
+        label: String,
+        pid: i32,
+        exit: Exit,
+        after: Duration,
+    },
+    Silent {
+        label: String,
+        pid: i32,
+        silent_for: Duration,
+    },
+    DeadNode {
+        name: String,
+    },
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Died {
+                label,
+                pid,
+                exit,
+                after,
+            } => write!(f, "ECU {label} (pid {pid}) {exit} {:.3} s into the run", after.as_secs_f64()),
+            Fault::Silent {
+                label,
+                pid,
+                silent_for,
+            } => write!(
+                f,
+                "ECU {label} (pid {pid}) sent no heartbeat for {:.1} s (stalled)",
+                silent_for.as_secs_f64()
+            ),
+            Fault::DeadNode { name } => write!(f, "iceoryx2 node `{name}` is dead"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Beat {
+    at: Instant,
+    state: u32,
+}
+
+/// Watches the processes of one run.
+pub struct Watch {
+    pub procs: Vec<EcuProcess>,
+    beats: HashMap<u32, Beat>,
+    started: Instant,
+    last_node_check: Instant,
+    run: RunId,
+}
+
+impl Watch {
+    pub fn new(run: &RunId, procs: Vec<EcuProcess>, started: Instant) -> Self {
+        Self {
+            procs,
+            beats: HashMap::new(),
+            started,
+            last_node_check: Instant::now(),
+            run: run.clone(),
+        }
+    }
+
+    pub fn note(&mut self, hb: &Heartbeat) {
+        self.beats.insert(
+            hb.ecu,
+            Beat {
+                at: Instant::now(),
+                state: hb.state,
+            },
+        );
+    }
+
+    /// Labels of the ECUs that have not announced READY yet.
+    pub fn not_ready(&self) -> Vec<String> {
+        self.procs
+            .iter()
+            .filter(|p| !self.beats.contains_key(&p.role.id()))
+            .map(|p| format!("{} (pid {})", p.label, p.pid))
+            .collect()
+    }
+
+    pub fn label_of(&self, role: Role) -> String {
+        self.procs
+            .iter()
+            .find(|p| p.role == role)
+            .map_or_else(|| role.name(), |p| p.label.clone())
+    }
+
+    /// The first fault seen, if any: an exit (any exit before STOP is one), a silent ECU, or a
+    /// dead node of this run.
+    pub fn check(&mut self) -> Option<Fault> {
+        for p in &mut self.procs {
+            if p.try_reap() {
+                let (exit, at) = p.exit.expect("reaped");
+                return Some(Fault::Died {
+                    label: p.label.clone(),
+                    pid: p.pid,
+                    exit,
+                    after: at.duration_since(self.started),
+                });
+            }
+        }
+        for p in &self.procs {
+            if let Some(b) = self.beats.get(&p.role.id()) {
+                let silent_for = b.at.elapsed();
+                if b.state != ecu_state::DONE && silent_for > SILENCE {
+                    return Some(Fault::Silent {
+                        label: p.label.clone(),
+                        pid: p.pid,
+                        silent_for,
+                    });
+                }
+            }
+        }
+        if self.last_node_check.elapsed() >= NODE_CHECK {
+            self.last_node_check = Instant::now();
+            if let Some((name, _)) = bus::port::nodes_of_run::<Ipc>(&self.run)
+                .into_iter()
+                .find(|(_, alive)| !alive)
+            {
+                return Some(Fault::DeadNode { name });
+            }
+        }
+        None
+    }
+}
