@@ -27,9 +27,9 @@ use std::time::{Duration, Instant};
 /// Most controller instances a run may have.
 pub const MAX_CONTROLLERS: usize = 8;
 /// Buffer of every data subscriber (samples); a full buffer blocks the publisher.
-pub const BUFFER: usize = 1024;
+pub const BUFFER: usize = 4096;
 /// How far ahead of the plant the disturbance ECU publishes (< [`BUFFER`]).
-pub const AHEAD: u64 = 512;
+pub const AHEAD: u64 = 2048;
 /// Heartbeat period of every ECU, also the longest time a wait blocks without looking around.
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
 /// A publisher blocked this long on a full buffer gives up (its reader is stuck or dead).
@@ -157,7 +157,8 @@ impl<S: Service> Ecu<S> {
     pub fn open(run: &RunId, role: Role, wait: WaitStrategy) -> Result<Self> {
         let bus = Bus::<S>::new(run, &role.name())?;
         let inbox = bus.inbox(&role.inbox(), wait)?;
-        let control = bus.unchecked_receiver(signal::RUN_CONTROL, &CONTROL_QOS, CONTROL_QOS.max_buffer)?;
+        let control =
+            bus.unchecked_receiver(signal::RUN_CONTROL, &CONTROL_QOS, CONTROL_QOS.max_buffer)?;
         let heartbeat = bus.sender(signal::HEARTBEAT, &HEARTBEAT_QOS, SEND_GIVE_UP)?;
         Ok(Self {
             bus,
@@ -196,7 +197,10 @@ impl<S: Service> Ecu<S> {
             || {
                 beat(heartbeat, role, 0, ecu_state::READY)?;
                 if Instant::now() > deadline {
-                    return Err(BusError::Timeout(timeout, "START from the supervisor".into()));
+                    return Err(BusError::Timeout(
+                        timeout,
+                        "START from the supervisor".into(),
+                    ));
                 }
                 Ok(())
             },
@@ -241,7 +245,7 @@ impl<S: Service> Ecu<S> {
     /// Records progress; sends a heartbeat when one is due (cheap to call every step).
     pub fn progress(&mut self, step: u64) -> Result<()> {
         self.step = step;
-        if step % 256 == 0 && self.last_beat.elapsed() >= HEARTBEAT_PERIOD {
+        if step & 255 == 0 && self.last_beat.elapsed() >= HEARTBEAT_PERIOD {
             self.last_beat = Instant::now();
             beat(&self.heartbeat, self.role, step, ecu_state::RUNNING)?;
         }
@@ -315,7 +319,8 @@ impl<S: Service> PlantLink<S> {
         for w in &self.wake_controllers {
             w.wake()?;
         }
-        if step % (AHEAD / 4) == 0 || y.status & plant_status::FINAL != 0 {
+        // AHEAD is a power of two.
+        if step & (AHEAD / 4 - 1) == 0 || y.status & plant_status::FINAL != 0 {
             self.wake_disturbance.wake()?;
         }
         self.ecu.progress(step)
@@ -398,7 +403,7 @@ impl<S: Service> ControllerLink<S> {
     }
 
     /// The inputs of the next step, or `None` after the plant's final output.
-    pub fn next(&mut self) -> Result<Option<ControllerStepInput>> {
+    pub fn next_step(&mut self) -> Result<Option<ControllerStepInput>> {
         let Self {
             ecu,
             plant,

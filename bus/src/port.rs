@@ -181,8 +181,10 @@ impl<S: Service> Bus<S> {
         &self,
         signal: &str,
         qos: &Qos,
-    ) -> Result<(String, iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>)>
-    {
+    ) -> Result<(
+        String,
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
+    )> {
         let (name, sn) = self.service_name(signal)?;
         let f = self
             .node
@@ -202,7 +204,12 @@ impl<S: Service> Bus<S> {
 
     /// A publisher of `signal`. A full subscriber buffer blocks the send (backpressure) until the
     /// subscriber reads, termination is requested, or `give_up` passes (a stuck subscriber).
-    pub fn sender<T: Stamped>(&self, signal: &str, qos: &Qos, give_up: Duration) -> Result<Sender<S, T>> {
+    pub fn sender<T: Stamped>(
+        &self,
+        signal: &str,
+        qos: &Qos,
+        give_up: Duration,
+    ) -> Result<Sender<S, T>> {
         let (name, f) = self.pubsub::<T>(signal, qos)?;
         let publisher = f
             .publisher_builder()
@@ -254,7 +261,13 @@ impl<S: Service> Bus<S> {
         Ok(r)
     }
 
-    fn event(&self, signal: &str) -> Result<(String, iceoryx2::service::port_factory::event::PortFactory<S>)> {
+    fn event(
+        &self,
+        signal: &str,
+    ) -> Result<(
+        String,
+        iceoryx2::service::port_factory::event::PortFactory<S>,
+    )> {
         let (name, sn) = self.service_name(signal)?;
         let f = self
             .node
@@ -272,14 +285,24 @@ impl<S: Service> Bus<S> {
     /// The inbox of this process: one event every peer notifies after publishing to it.
     pub fn inbox(&self, signal: &str, wait: WaitStrategy) -> Result<Inbox<S>> {
         let (name, f) = self.event(signal)?;
-        let listener = f.listener_builder().create().map_err(|e| ice("listener", &name, e))?;
-        Ok(Inbox { listener, name, wait })
+        let listener = f
+            .listener_builder()
+            .create()
+            .map_err(|e| ice("listener", &name, e))?;
+        Ok(Inbox {
+            listener,
+            name,
+            wait,
+        })
     }
 
     /// A notifier of another process's inbox.
     pub fn waker(&self, signal: &str) -> Result<Waker<S>> {
         let (name, f) = self.event(signal)?;
-        let notifier = f.notifier_builder().create().map_err(|e| ice("notifier", &name, e))?;
+        let notifier = f
+            .notifier_builder()
+            .create()
+            .map_err(|e| ice("notifier", &name, e))?;
         Ok(Waker { notifier, name })
     }
 
@@ -523,7 +546,10 @@ mod tests {
             check_step("s", 5, 4),
             Err(StepError::Duplicate { .. })
         ));
-        assert!(matches!(check_step("s", 5, 1), Err(StepError::Stale { .. })));
+        assert!(matches!(
+            check_step("s", 5, 1),
+            Err(StepError::Stale { .. })
+        ));
         assert!(matches!(check_step("s", 0, 3), Err(StepError::Gap { .. })));
     }
 
@@ -541,15 +567,31 @@ mod tests {
         };
         let bus = Bus::<ipc::Service>::new(&run, "test").unwrap();
         let mut rx = bus.receiver::<Reference>("reference", &qos, 8, 0).unwrap();
-        let tx = bus.sender::<Reference>("reference", &qos, Duration::from_secs(1)).unwrap();
+        let tx = bus
+            .sender::<Reference>("reference", &qos, Duration::from_secs(1))
+            .unwrap();
         for step in [0, 1, 3] {
-            tx.send(Reference { step, ..Default::default() }).unwrap();
+            tx.send(Reference {
+                step,
+                ..Default::default()
+            })
+            .unwrap();
         }
         assert_eq!(rx.try_next().unwrap().unwrap().step, 0);
         let sent = rx.try_next().unwrap().unwrap();
         assert!(sent.sent_ns > 0 && sent.sent_ns <= monotonic_ns());
         let err = rx.try_next().unwrap_err();
-        assert!(matches!(err, BusError::Step(StepError::Gap { expected: 2, got: 3, .. })), "{err}");
+        assert!(
+            matches!(
+                err,
+                BusError::Step(StepError::Gap {
+                    expected: 2,
+                    got: 3,
+                    ..
+                })
+            ),
+            "{err}"
+        );
         assert!(rx.try_next().unwrap().is_none());
         drop((rx, tx));
         assert!(services_of_run::<ipc::Service>(&run).is_empty());

@@ -235,7 +235,14 @@ macro_rules! stamped {
         }
     )*};
 }
-stamped!(Reference, Disturbance, PlantOutput, Command, RunControl, Heartbeat);
+stamped!(
+    Reference,
+    Disturbance,
+    PlantOutput,
+    Command,
+    RunControl,
+    Heartbeat
+);
 
 /// CLOCK_MONOTONIC in nanoseconds: the one clock every process on a host shares, so latency is
 /// the receiver's `monotonic_ns()` minus the sample's `sent_ns`.

@@ -40,7 +40,7 @@ pub fn run(env: &EcuEnv, cfg: &ControllerEcuConfig) -> Result<(), EcuError> {
     let mut controller = Controller::new(&cfg.spec, cfg.ts_s).map_err(EcuError::Build)?;
     let mut link = ControllerLink::<Ipc>::open(&env.run, cfg.index, env.wait)?;
     link.ecu.ready(env.connect_timeout)?;
-    while let Some(input) = link.next()? {
+    while let Some(input) = link.next_step()? {
         let step = input.plant.step;
         let out = controller.step(&ControllerInput {
             step,

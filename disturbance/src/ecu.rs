@@ -33,7 +33,12 @@ impl From<BusError> for EcuError {
     }
 }
 
-fn publish(link: &mut DisturbanceLink<Ipc>, env: &Environment, step: u64, ts_s: f64) -> Result<(), BusError> {
+fn publish(
+    link: &mut DisturbanceLink<Ipc>,
+    env: &Environment,
+    step: u64,
+    ts_s: f64,
+) -> Result<(), BusError> {
     let t_s = step as f64 * ts_s;
     let s = env.sample(t_s);
     link.publish(

@@ -16,10 +16,52 @@ const PONG_INBOX: &str = "bench/pong/inbox";
 const QOS: bus::port::Qos = bus::lockstep::DATA_QOS;
 const TICK: Duration = Duration::from_millis(50);
 
+/// A transport setting: wait strategy and whether the sequential chain shares one CPU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Setting {
+    pub wait: WaitStrategy,
+    pub pinned: bool,
+}
+
+impl Setting {
+    /// `WAIT` or `WAIT@pin` / `WAIT@nopin`, e.g. `spin:50@nopin`.
+    pub fn parse(s: &str) -> Option<Self> {
+        let (w, p) = s.split_once('@').unwrap_or((s, "pin"));
+        let pinned = match p {
+            "pin" => true,
+            "nopin" => false,
+            _ => return None,
+        };
+        WaitStrategy::parse(w).map(|wait| Self { wait, pinned })
+    }
+}
+
+impl std::fmt::Display for Setting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}@{}",
+            self.wait,
+            if self.pinned { "pin" } else { "nopin" }
+        )
+    }
+}
+
+fn set_self_affinity(cpus: &[usize]) {
+    // SAFETY: plain data set, then a syscall on this thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+}
+
 /// One measurement.
 #[derive(Debug, Clone, Copy)]
 pub struct Figures {
-    pub wait: WaitStrategy,
+    pub setting: Setting,
     pub lockstep_step_us: f64,
     pub lockstep_p50_us: f64,
     pub bare_roundtrip_us: f64,
@@ -48,7 +90,12 @@ fn bench_scenario(steps: u64) -> anyhow::Result<Scenario> {
 }
 
 /// The multi-process lockstep loop: (mean step us, p50 step us, steps/s, cpu us per step).
-fn lockstep(exe: &Path, wait: WaitStrategy, steps: u64) -> anyhow::Result<(f64, f64, f64, f64)> {
+fn lockstep(
+    exe: &Path,
+    wait: WaitStrategy,
+    pin: Option<usize>,
+    steps: u64,
+) -> anyhow::Result<(f64, f64, f64, f64)> {
     let sc = bench_scenario(steps)?;
     let run_id = RunId::new(&format!("bench-ls-{}", std::process::id()))?;
     let out = std::env::temp_dir().join(format!("cosim-bench-{}", std::process::id()));
@@ -59,6 +106,7 @@ fn lockstep(exe: &Path, wait: WaitStrategy, steps: u64) -> anyhow::Result<(f64, 
         run_id,
         wait,
         connect_timeout: Duration::from_secs(10),
+        pin,
     };
     let t = network::run(&sc, &opts, &mut rec)?;
     let cpu = cpu_of(libc::RUSAGE_SELF) - self0 + (cpu_of(libc::RUSAGE_CHILDREN) - kids0);
@@ -72,7 +120,22 @@ fn lockstep(exe: &Path, wait: WaitStrategy, steps: u64) -> anyhow::Result<(f64, 
 }
 
 /// The bare ping-pong: (mean round trip us, p50 us).
-fn bare(exe: &Path, wait: WaitStrategy, rounds: u64) -> anyhow::Result<(f64, f64)> {
+fn bare(
+    exe: &Path,
+    wait: WaitStrategy,
+    pin: Option<usize>,
+    rounds: u64,
+) -> anyhow::Result<(f64, f64)> {
+    let all = crate::launch::allowed_cpus();
+    if let Some(cpu) = pin {
+        set_self_affinity(&[cpu]);
+    }
+    let r = bare_pinned(exe, wait, rounds);
+    set_self_affinity(&all);
+    r
+}
+
+fn bare_pinned(exe: &Path, wait: WaitStrategy, rounds: u64) -> anyhow::Result<(f64, f64)> {
     let run = RunId::new(&format!("bench-pp-{}", std::process::id()))?;
     let bus = Bus::<Ipc>::new(&run, "ping")?;
     let mut rx = bus.receiver::<Reference>(PONG, &QOS, 16, 0)?;
@@ -86,10 +149,13 @@ fn bare(exe: &Path, wait: WaitStrategy, rounds: u64) -> anyhow::Result<(f64, f64
     // The pong side announces itself with one pong of step 0.
     let deadline = Instant::now() + Duration::from_secs(10);
     inbox.wait_for(
-        || rx.try_next().map_err(Into::into),
+        || rx.try_next(),
         TICK,
         || match Instant::now() > deadline {
-            true => Err(bus::BusError::Timeout(Duration::from_secs(10), "pong".into())),
+            true => Err(bus::BusError::Timeout(
+                Duration::from_secs(10),
+                "pong".into(),
+            )),
             false => Ok(()),
         },
     )?;
@@ -101,15 +167,21 @@ fn bare(exe: &Path, wait: WaitStrategy, rounds: u64) -> anyhow::Result<(f64, f64
             start = Instant::now();
         }
         let t0 = bus::monotonic_ns();
-        tx.send(Reference { step: k, ..Default::default() })?;
+        tx.send(Reference {
+            step: k,
+            ..Default::default()
+        })?;
         waker.wake()?;
-        inbox.wait_for(|| rx.try_next().map_err(Into::into), TICK, || Ok(()))?;
+        inbox.wait_for(|| rx.try_next(), TICK, || Ok(()))?;
         if k > warmup {
             hist.record(bus::monotonic_ns() - t0);
         }
     }
     let mean_us = start.elapsed().as_secs_f64() * 1e6 / rounds as f64;
-    tx.send(Reference { step: u64::MAX, ..Default::default() })?;
+    tx.send(Reference {
+        step: u64::MAX,
+        ..Default::default()
+    })?;
     waker.wake()?;
     child.wait()?;
     Ok((mean_us, hist.percentiles().p50_us))
@@ -142,12 +214,17 @@ pub fn pong_main(args: Vec<String>) -> std::process::ExitCode {
     })
 }
 
-/// Measures both loops with `wait`.
-pub fn measure(exe: &Path, wait: WaitStrategy, steps: u64) -> anyhow::Result<Figures> {
-    let (bare_mean, bare_p50) = bare(exe, wait, steps.min(100_000))?;
-    let (ls_mean, ls_p50, steps_per_s, cpu) = lockstep(exe, wait, steps)?;
+/// Measures both loops with one setting (the ping-pong child inherits the pinned affinity).
+pub fn measure(exe: &Path, setting: Setting, steps: u64) -> anyhow::Result<Figures> {
+    let pin = if setting.pinned {
+        crate::launch::pick_cpu(std::process::id())
+    } else {
+        None
+    };
+    let (bare_mean, bare_p50) = bare(exe, setting.wait, pin, steps.min(100_000))?;
+    let (ls_mean, ls_p50, steps_per_s, cpu) = lockstep(exe, setting.wait, pin, steps)?;
     Ok(Figures {
-        wait,
+        setting,
         lockstep_step_us: ls_mean,
         lockstep_p50_us: ls_p50,
         bare_roundtrip_us: bare_mean,
@@ -158,17 +235,24 @@ pub fn measure(exe: &Path, wait: WaitStrategy, steps: u64) -> anyhow::Result<Fig
 }
 
 /// Prints the table; the last line is machine-readable (for the chosen strategy, measured last).
-pub fn run(exe: &Path, chosen: WaitStrategy, steps: u64, compare: &[WaitStrategy]) -> anyhow::Result<()> {
+pub fn run(exe: &Path, chosen: Setting, steps: u64, compare: &[Setting]) -> anyhow::Result<()> {
     println!(
-        "{:<10} {:>14} {:>12} {:>16} {:>12} {:>7} {:>12} {:>14}",
-        "wait", "step_mean_us", "step_p50_us", "bare_rt_mean_us", "bare_p50_us", "ratio", "steps_per_s", "cpu_us_per_step"
+        "{:<16} {:>14} {:>12} {:>16} {:>12} {:>7} {:>12} {:>14}",
+        "wait",
+        "step_mean_us",
+        "step_p50_us",
+        "bare_rt_mean_us",
+        "bare_p50_us",
+        "ratio",
+        "steps_per_s",
+        "cpu_us_per_step"
     );
     let mut last = None;
     for w in compare.iter().chain(std::iter::once(&chosen)) {
         let f = measure(exe, *w, steps)?;
         println!(
-            "{:<10} {:>14.2} {:>12.2} {:>16.2} {:>12.2} {:>7.2} {:>12.0} {:>14.2}",
-            f.wait.to_string(),
+            "{:<16} {:>14.2} {:>12.2} {:>16.2} {:>12.2} {:>7.2} {:>12.0} {:>14.2}",
+            f.setting.to_string(),
             f.lockstep_step_us,
             f.lockstep_p50_us,
             f.bare_roundtrip_us,

@@ -44,13 +44,14 @@ enum Command {
 
 #[derive(clap::Args)]
 struct LockstepBenchArgs {
-    /// Wait strategy of the final (machine-readable) line: `block` or `spin:<us>`.
-    #[arg(long, default_value_t = bus::process::DEFAULT_WAIT.to_string())]
+    /// Setting of the final (machine-readable) line: `WAIT[@pin|@nopin]`, WAIT = `block` or
+    /// `spin:<us>`; `@pin` puts the sequential chain on one CPU (the `run` default).
+    #[arg(long, default_value = "block@pin")]
     wait: String,
     /// Lockstep steps per measurement (the bare ping-pong does up to 100,000 round trips).
     #[arg(long, default_value_t = 180_000)]
     steps: u64,
-    /// Also measure these strategies first (comma separated), e.g. `block,spin:20,spin:50`.
+    /// Also measure these settings first (comma separated), e.g. `block@nopin,spin:50@nopin`.
     #[arg(long, value_delimiter = ',')]
     compare: Vec<String>,
 }
@@ -77,6 +78,9 @@ struct RunArgs {
     /// How long every ECU has to connect before step 0.
     #[arg(long, default_value_t = 10_000)]
     connect_timeout_ms: u64,
+    /// CPU placement of plant and controllers: `auto` (one CPU for the chain), `none`, or a CPU.
+    #[arg(long, default_value = "auto")]
+    pin: String,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -187,6 +191,17 @@ fn bench_plant() -> Result<()> {
     anyhow::bail!("bench plant: not built yet")
 }
 
+fn pin(s: &str) -> Result<Option<usize>> {
+    Ok(match s {
+        "auto" => supervisor::launch::pick_cpu(std::process::id()),
+        "none" => None,
+        n => Some(
+            n.parse()
+                .with_context(|| format!("--pin `{n}`: expected auto, none or a CPU number"))?,
+        ),
+    })
+}
+
 fn wait_strategy(s: &str) -> Result<bus::WaitStrategy> {
     bus::WaitStrategy::parse(s)
         .with_context(|| format!("--wait `{s}`: expected `block` or `spin:<us>`"))
@@ -210,6 +225,7 @@ fn run_network(args: &RunArgs, sc: &Scenario) -> Result<()> {
         run_id,
         wait: wait_strategy(&args.wait)?,
         connect_timeout: std::time::Duration::from_millis(args.connect_timeout_ms),
+        pin: pin(&args.pin)?,
     };
     let started = Instant::now();
     let mut rec = Recorder::create(&args.out, sc)
@@ -264,10 +280,16 @@ fn ecu(role: &str, args: Vec<String>) -> ExitCode {
 fn bench_lockstep(a: LockstepBenchArgs) -> Result<()> {
     bus::port::quiet_iceoryx_log();
     let exe = std::env::current_exe().context("locating the supervisor binary")?;
+    use supervisor::bench_lockstep::{run, Setting};
+    let setting = |s: &str| {
+        Setting::parse(s).with_context(|| {
+            format!("`{s}`: expected WAIT[@pin|@nopin], WAIT = block or spin:<us>")
+        })
+    };
     let compare = a
         .compare
         .iter()
-        .map(|w| wait_strategy(w))
+        .map(|w| setting(w))
         .collect::<Result<Vec<_>>>()?;
-    supervisor::bench_lockstep::run(&exe, wait_strategy(&a.wait)?, a.steps, &compare)
+    run(&exe, setting(&a.wait)?, a.steps, &compare)
 }

@@ -86,7 +86,8 @@ impl Collector {
 
     /// Wall time from y(0) to the last plant output seen, in ns.
     pub fn stepping_ns(&self) -> u64 {
-        self.first_y_ns.map_or(0, |f| self.last_y_ns.saturating_sub(f))
+        self.first_y_ns
+            .map_or(0, |f| self.last_y_ns.saturating_sub(f))
     }
 
     /// Emits every row whose samples have all arrived.
@@ -96,7 +97,8 @@ impl Collector {
     ) -> Result<(), CollectError> {
         while !self.finished {
             let k = self.next;
-            let (Some(y), Some(y_next)) = (self.ys.front().copied(), self.ys.get(1).copied()) else {
+            let (Some(y), Some(y_next)) = (self.ys.front().copied(), self.ys.get(1).copied())
+            else {
                 return Ok(());
             };
             let (Some(r), Some(d)) = (self.refs.front().copied(), self.dists.front().copied())
@@ -105,7 +107,9 @@ impl Collector {
             };
             let active = y_next.applied_controller as usize;
             let Some(q) = self.cmds.get_mut(active) else {
-                return Err(self.protocol(k, format!("y({}) names unknown controller {active}", k + 1)));
+                return Err(
+                    self.protocol(k, format!("y({}) names unknown controller {active}", k + 1))
+                );
             };
             // Commands of this controller before k were standby answers: not recorded.
             while q.front().is_some_and(|c| c.step < k) {
@@ -117,7 +121,10 @@ impl Collector {
             if y.step != k || r.step != k || d.step != k || cmd.step != k {
                 return Err(self.protocol(
                     k,
-                    format!("misaligned samples y={} r={} d={} u={}", y.step, r.step, d.step, cmd.step),
+                    format!(
+                        "misaligned samples y={} r={} d={} u={}",
+                        y.step, r.step, d.step, cmd.step
+                    ),
                 ));
             }
             if y_next.u_applied_pct.to_bits() != cmd.u_pct.to_bits() {
@@ -138,7 +145,9 @@ impl Collector {
             if self.next == self.steps {
                 let last = self.ys.pop_front().expect("y(N) was seen above");
                 if last.status & plant_status::FINAL == 0 || last.step != self.steps {
-                    return Err(self.protocol(self.steps, "missing the plant's final output".into()));
+                    return Err(
+                        self.protocol(self.steps, "missing the plant's final output".into())
+                    );
                 }
                 self.measure_arrival(&last);
                 self.finished = true;
@@ -155,7 +164,8 @@ impl Collector {
     fn measure(&mut self, y: &PlantOutput, d: &Disturbance, cmd: &Command) {
         self.measure_arrival(y);
         let l = &mut self.latency;
-        l.plant_to_controller.record_span(y.sent_ns, cmd.input_recv_ns);
+        l.plant_to_controller
+            .record_span(y.sent_ns, cmd.input_recv_ns);
         l.disturbance_lead.record_span(d.sent_ns, y.sent_ns);
         self.prev_cmd_sent_ns = cmd.sent_ns;
     }
@@ -238,8 +248,15 @@ mod tests {
     fn rows_follow_the_applied_controller_and_latencies_use_the_stamps() {
         let mut c = Collector::new(0.01, 2, 2);
         for k in 0..2 {
-            c.push_reference(Reference { step: k, ..Default::default() });
-            c.push_disturbance(Disturbance { step: k, sent_ns: 0, ..Default::default() });
+            c.push_reference(Reference {
+                step: k,
+                ..Default::default()
+            });
+            c.push_disturbance(Disturbance {
+                step: k,
+                sent_ns: 0,
+                ..Default::default()
+            });
         }
         // Controller 1 is applied at step 0, controller 0 at step 1 (a swap).
         for (ctl, u) in [(0u32, [1.0, 2.0]), (1, [5.0, 6.0])] {
@@ -286,11 +303,18 @@ mod tests {
         let mut c = Collector::new(0.01, 1, 1);
         c.push_reference(Reference::default());
         c.push_disturbance(Disturbance::default());
-        c.push_command(Command { u_pct: 3.0, ..Default::default() }).unwrap();
+        c.push_command(Command {
+            u_pct: 3.0,
+            ..Default::default()
+        })
+        .unwrap();
         c.push_plant(y(0, 0.0, bus::NO_CONTROLLER, 0, 0));
         let mut last = y(1, 4.0, 0, 10, 5);
         last.status = plant_status::FINAL;
         c.push_plant(last);
-        assert!(matches!(c.drain(|_| Ok(())), Err(CollectError::Protocol { step: 0, .. })));
+        assert!(matches!(
+            c.drain(|_| Ok(())),
+            Err(CollectError::Protocol { step: 0, .. })
+        ));
     }
 }

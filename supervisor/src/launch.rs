@@ -5,7 +5,9 @@
 //! Exit status and CPU time are collected with `wait4`.
 
 use bus::lockstep::Role;
-use bus::process::{ENV_CONFIG, ENV_CONNECT_TIMEOUT_MS, ENV_CONTROLLER_INDEX, ENV_ROLE, ENV_RUN_ID, ENV_WAIT};
+use bus::process::{
+    ENV_CONFIG, ENV_CONNECT_TIMEOUT_MS, ENV_CONTROLLER_INDEX, ENV_ROLE, ENV_RUN_ID, ENV_WAIT,
+};
 use bus::{RunId, WaitStrategy};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -77,13 +79,17 @@ pub fn spawn(
     config: &Path,
     wait: WaitStrategy,
     connect_timeout: Duration,
+    cpu: Option<usize>,
 ) -> Result<EcuProcess, LaunchError> {
     let mut c = Command::new(&cmd.program);
     c.args(&cmd.args)
         .env(ENV_RUN_ID, run.as_str())
         .env(ENV_CONFIG, config)
         .env(ENV_WAIT, wait.to_string())
-        .env(ENV_CONNECT_TIMEOUT_MS, connect_timeout.as_millis().to_string())
+        .env(
+            ENV_CONNECT_TIMEOUT_MS,
+            connect_timeout.as_millis().to_string(),
+        )
         .stdin(Stdio::null());
     match cmd.role {
         Role::Plant => c.env(ENV_ROLE, "plant"),
@@ -97,10 +103,20 @@ pub fn spawn(
         c.stdout(Stdio::from(fd));
     }
     let parent = std::process::id() as libc::pid_t;
-    // SAFETY: the closure only calls async-signal-safe functions (prctl, getppid, _exit).
+    let affinity = cpu.map(cpu_set);
+    // SAFETY: the closure only makes system calls (prctl, sched_setaffinity, getppid, _exit).
     unsafe {
         c.pre_exec(move || {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0);
+            if let Some(set) = &affinity {
+                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set);
+            }
+            libc::prctl(
+                libc::PR_SET_PDEATHSIG,
+                libc::SIGTERM as libc::c_ulong,
+                0,
+                0,
+                0,
+            );
             // The parent may have died before prctl took effect.
             if libc::getppid() != parent {
                 libc::_exit(1);
@@ -126,6 +142,36 @@ pub fn spawn(
         exit: None,
         cpu: Duration::ZERO,
     })
+}
+
+fn cpu_set(cpu: usize) -> libc::cpu_set_t {
+    // SAFETY: cpu_set_t is plain data; CPU_SET writes one bit of it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        set
+    }
+}
+
+/// The CPUs this process may run on.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: sched_getaffinity fills the set we own.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+/// Where to put the per-step chain (plant and controllers) of a lockstep run: one CPU of the
+/// allowed set, chosen by `seed` (the supervisor's pid) so parallel runs spread over the CPUs.
+pub fn pick_cpu(seed: u32) -> Option<usize> {
+    let cpus = allowed_cpus();
+    (cpus.len() > 1).then(|| cpus[seed as usize % cpus.len()])
 }
 
 impl EcuProcess {

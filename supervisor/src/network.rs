@@ -26,6 +26,9 @@ pub struct NetworkOptions {
     pub run_id: RunId,
     pub wait: WaitStrategy,
     pub connect_timeout: Duration,
+    /// Pin plant and controllers (the strictly sequential per-step chain) to this CPU: a wake-up
+    /// then costs a context switch instead of waking another (virtual) CPU. See the README.
+    pub pin: Option<usize>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -68,15 +71,24 @@ impl Drop for RunDir {
     }
 }
 
-fn write_config(dir: &Path, name: &str, value: &impl serde::Serialize) -> Result<PathBuf, NetworkError> {
+fn write_config(
+    dir: &Path,
+    name: &str,
+    value: &impl serde::Serialize,
+) -> Result<PathBuf, NetworkError> {
     let path = dir.join(name);
-    let text = serde_json::to_string_pretty(value).map_err(|e| NetworkError::Config(e.to_string()))?;
+    let text =
+        serde_json::to_string_pretty(value).map_err(|e| NetworkError::Config(e.to_string()))?;
     std::fs::write(&path, text)?;
     Ok(path)
 }
 
 /// The ECUs of a scenario: what to start and with which config.
-fn plan(sc: &Scenario, opts: &NetworkOptions, dir: &Path) -> Result<Vec<(EcuCommand, PathBuf)>, NetworkError> {
+fn plan(
+    sc: &Scenario,
+    opts: &NetworkOptions,
+    dir: &Path,
+) -> Result<Vec<(EcuCommand, PathBuf)>, NetworkError> {
     let n = sc.controllers.len();
     if n > lockstep::MAX_CONTROLLERS {
         return Err(NetworkError::Config(format!(
@@ -97,7 +109,12 @@ fn plan(sc: &Scenario, opts: &NetworkOptions, dir: &Path) -> Result<Vec<(EcuComm
     };
     let (program, args) = builtin("plant");
     out.push((
-        EcuCommand { label: "plant".into(), role: Role::Plant, program, args },
+        EcuCommand {
+            label: "plant".into(),
+            role: Role::Plant,
+            program,
+            args,
+        },
         write_config(dir, "plant.json", &plant)?,
     ));
     let dist = disturbance::ecu::DisturbanceEcuConfig {
@@ -108,7 +125,12 @@ fn plan(sc: &Scenario, opts: &NetworkOptions, dir: &Path) -> Result<Vec<(EcuComm
     };
     let (program, args) = builtin("disturbance");
     out.push((
-        EcuCommand { label: "disturbance".into(), role: Role::Disturbance, program, args },
+        EcuCommand {
+            label: "disturbance".into(),
+            role: Role::Disturbance,
+            program,
+            args,
+        },
         write_config(dir, "disturbance.json", &dist)?,
     ));
     for (i, c) in sc.controllers.iter().enumerate() {
@@ -161,7 +183,11 @@ impl Ports {
             commands: (0..controllers as u32)
                 .map(|i| bus.receiver(&command_signal(i), &DATA_QOS, BUFFER, 0))
                 .collect::<Result<_, _>>()?,
-            heartbeat: bus.unchecked_receiver(signal::HEARTBEAT, &HEARTBEAT_QOS, HEARTBEAT_QOS.max_buffer)?,
+            heartbeat: bus.unchecked_receiver(
+                signal::HEARTBEAT,
+                &HEARTBEAT_QOS,
+                HEARTBEAT_QOS.max_buffer,
+            )?,
             control: bus.sender(signal::RUN_CONTROL, &CONTROL_QOS, lockstep::SEND_GIVE_UP)?,
             wakers: roles
                 .iter()
@@ -172,7 +198,10 @@ impl Ports {
     }
 
     fn send_control(&self, kind: u32) -> Result<(), BusError> {
-        self.control.send(RunControl { kind, ..Default::default() })?;
+        self.control.send(RunControl {
+            kind,
+            ..Default::default()
+        })?;
         self.wakers.iter().try_for_each(|w| w.wake())
     }
 
@@ -200,7 +229,11 @@ impl Ports {
 }
 
 /// Runs `sc` as a network of ECU processes, recording into `rec`.
-pub fn run(sc: &Scenario, opts: &NetworkOptions, rec: &mut Recorder) -> Result<TimingReport, NetworkError> {
+pub fn run(
+    sc: &Scenario,
+    opts: &NetworkOptions,
+    rec: &mut Recorder,
+) -> Result<TimingReport, NetworkError> {
     let dir = RunDir(std::env::temp_dir().join(format!("cosim-{}", opts.run_id)));
     std::fs::create_dir_all(&dir.0)?;
     let plan = plan(sc, opts, &dir.0)?;
@@ -208,7 +241,15 @@ pub fn run(sc: &Scenario, opts: &NetworkOptions, rec: &mut Recorder) -> Result<T
     let started = Instant::now();
     let mut procs: Vec<EcuProcess> = Vec::new();
     for (cmd, config) in &plan {
-        match launch::spawn(cmd, &opts.run_id, config, opts.wait, opts.connect_timeout) {
+        let cpu = opts.pin.filter(|_| cmd.role != Role::Disturbance);
+        match launch::spawn(
+            cmd,
+            &opts.run_id,
+            config,
+            opts.wait,
+            opts.connect_timeout,
+            cpu,
+        ) {
             Ok(p) => procs.push(p),
             Err(e) => {
                 shutdown(&ports, &mut procs);
@@ -228,7 +269,11 @@ pub fn run(sc: &Scenario, opts: &NetworkOptions, rec: &mut Recorder) -> Result<T
     for p in &watch.procs {
         if let Some((exit, _)) = p.exit {
             if exit != launch::Exit::Code(0) {
-                return Err(NetworkError::BadExit { label: p.label.clone(), pid: p.pid, exit });
+                return Err(NetworkError::BadExit {
+                    label: p.label.clone(),
+                    pid: p.pid,
+                    exit,
+                });
             }
         }
     }
@@ -245,7 +290,7 @@ fn supervise(
     col: &mut Collector,
     started: Instant,
 ) -> Result<f64, NetworkError> {
-    let tick = Duration::from_millis(1);
+    let tick = Duration::from_millis(5);
     let fault = |f: Fault, col: &Collector| NetworkError::Fault {
         t_s: col.recorded() as f64 * sc.ts_s,
         recorded: col.recorded(),
@@ -263,7 +308,10 @@ fn supervise(
             break;
         }
         if started.elapsed() > opts.connect_timeout {
-            return Err(NetworkError::NotConnected { missing: missing.join(", "), timeout: opts.connect_timeout });
+            return Err(NetworkError::NotConnected {
+                missing: missing.join(", "),
+                timeout: opts.connect_timeout,
+            });
         }
         if bus::port::termination_requested() {
             return Err(NetworkError::Interrupted);
@@ -321,17 +369,30 @@ fn cleanup(run: &RunId) {
     }
 }
 
-fn report(sc: &Scenario, opts: &NetworkOptions, col: &Collector, watch: &Watch, wall_s: f64) -> TimingReport {
+fn report(
+    sc: &Scenario,
+    opts: &NetworkOptions,
+    col: &Collector,
+    watch: &Watch,
+    wall_s: f64,
+) -> TimingReport {
     let l = &col.latency;
     let stepping_s = col.stepping_ns() as f64 * 1e-9;
     TimingReport {
         mode: "lockstep".into(),
         transport: "iceoryx2 ipc (shared memory + event)".into(),
-        wait: opts.wait.to_string(),
+        wait: match opts.pin {
+            Some(cpu) => format!("{} pinned:{cpu}", opts.wait),
+            None => opts.wait.to_string(),
+        },
         steps: sc.steps,
         wall_s,
         step_wall_us: l.step.percentiles(),
-        steps_per_s: if stepping_s > 0.0 { sc.steps as f64 / stepping_s } else { 0.0 },
+        steps_per_s: if stepping_s > 0.0 {
+            sc.steps as f64 / stepping_s
+        } else {
+            0.0
+        },
         links: Some(LinkReport {
             plant_to_controller: l.plant_to_controller.percentiles(),
             controller_to_plant: l.controller_to_plant.percentiles(),

@@ -38,7 +38,11 @@ impl std::fmt::Display for Fault {
                 pid,
                 exit,
                 after,
-            } => write!(f, "ECU {label} (pid {pid}) {exit} {:.3} s into the run", after.as_secs_f64()),
+            } => write!(
+                f,
+                "ECU {label} (pid {pid}) {exit} {:.3} s into the run",
+                after.as_secs_f64()
+            ),
             Fault::Silent {
                 label,
                 pid,
