@@ -1,0 +1,2 @@
+//! The Python example controller (examples/python) joins a network; see that README.
+mod common;
