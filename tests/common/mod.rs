@@ -59,7 +59,7 @@ pub fn ecu_pids(run: &str, role: Option<&str>) -> Vec<i32> {
             continue;
         };
         let vars: Vec<&[u8]> = env.split(|b| *b == 0).collect();
-        let has = |s: &str| vars.iter().any(|v| *v == s.as_bytes());
+        let has = |s: &str| vars.contains(&s.as_bytes());
         if has(&want) && role.as_deref().is_none_or(has) && alive(pid) {
             pids.push(pid);
         }
