@@ -2,6 +2,7 @@
 //! binary) the CLI users run.
 
 pub mod record;
+pub mod report;
 pub mod scenario;
 pub mod sim;
 

@@ -22,6 +22,10 @@ pub const RESULT_FILES: &[&str] = &[
     "events.jsonl",
     "status.json",
     "scenario.json",
+    "tracking.svg",
+    "command.svg",
+    "disturbance.svg",
+    "latency.svg",
 ];
 
 #[derive(Debug, Clone, Serialize)]
@@ -117,6 +121,7 @@ impl MetricsAccumulator {
 /// Writes one run's output directory.
 pub struct Recorder {
     dir: PathBuf,
+    plot: crate::report::RunSeries,
     trace: BufWriter<File>,
     names: Vec<String>,
     pub metrics: MetricsAccumulator,
@@ -138,6 +143,7 @@ impl Recorder {
         writeln!(trace, "{TRACE_HEADER}")?;
         Ok(Self {
             dir: dir.to_path_buf(),
+            plot: crate::report::RunSeries::default(),
             trace,
             names: sc.controllers.iter().map(|c| c.name.clone()).collect(),
             metrics: MetricsAccumulator::new(sc),
@@ -152,6 +158,7 @@ impl Recorder {
     pub fn add(&mut self, s: &Sample) -> std::io::Result<()> {
         use std::fmt::Write as _;
         self.metrics.add(s);
+        self.plot.add(s);
         let name = self.names.get(s.controller).map_or("?", |n| n.as_str());
         self.line.clear();
         let _ = writeln!(
@@ -189,6 +196,9 @@ impl Recorder {
         self.trace.flush()?;
         let metrics = self.metrics.finish(sc);
         write_json(&self.dir.join("metrics.json"), &metrics)?;
+        self.plot
+            .write_svgs(&self.dir, &sc.name)
+            .map_err(std::io::Error::other)?;
         write_status(&self.dir, true, None)?;
         Ok(metrics)
     }
