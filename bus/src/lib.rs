@@ -5,6 +5,7 @@
 //!
 //! Models never depend on this crate's transport; ECU shells do.
 
+pub mod link;
 pub mod names;
 pub mod signals;
 

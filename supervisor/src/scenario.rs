@@ -60,6 +60,8 @@ struct ScenarioFile {
     timing: TimingSpec,
     #[serde(default)]
     events: Vec<EventSpec>,
+    #[serde(default)]
+    faults: Vec<FaultSpec>,
 }
 
 fn default_ts() -> f64 {
@@ -119,6 +121,67 @@ pub struct EventSpec {
     pub swap_to: String,
 }
 
+/// A link of the network that faults can be injected on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinkName {
+    /// Commands, controller to plant: delay here is actuation delay.
+    ControllerToPlant,
+    /// Measurements, plant to controller: delay here is sensing delay.
+    PlantToController,
+}
+
+/// An injected fault: `[[faults]] kind = "link" | "kill" | "stall"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum FaultSpec {
+    /// Delay, jitter and drops on one link for the whole run.
+    Link {
+        link: LinkName,
+        #[serde(default)]
+        delay_ms: f64,
+        #[serde(default)]
+        jitter_ms: f64,
+        #[serde(default)]
+        drop_rate: f64,
+        /// Defaults to the scenario seed.
+        #[serde(default)]
+        seed: Option<u64>,
+    },
+    /// SIGKILL an ECU (`plant`, `disturbance` or `controllers.NAME`) at a time.
+    Kill { ecu: String, at_s: f64 },
+    /// SIGSTOP an ECU at a time, SIGCONT it `duration_s` later.
+    Stall {
+        ecu: String,
+        at_s: f64,
+        duration_s: f64,
+    },
+}
+
+/// The fault models of the links (ideal when no fault is given).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Links {
+    pub controller_to_plant: bus::link::LinkFault,
+    pub plant_to_controller: bus::link::LinkFault,
+}
+
+/// Which process a fault targets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EcuRef {
+    Plant,
+    Disturbance,
+    Controller(usize),
+}
+
+/// A process fault resolved to a sample index.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProcessFault {
+    pub ecu: EcuRef,
+    pub at_step: u64,
+    /// `None` kills; `Some(d)` stalls for d seconds.
+    pub stall_s: Option<f64>,
+}
+
 /// A controller instance of the scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControllerInstance {
@@ -151,6 +214,8 @@ pub struct Scenario {
     pub active: usize,
     pub timing: TimingSpec,
     pub swaps: Vec<Swap>,
+    pub links: Links,
+    pub process_faults: Vec<ProcessFault>,
 }
 
 /// Largest run accepted: 24 h at 1 ms, so a typo in duration cannot fill the disk.
@@ -385,6 +450,58 @@ impl Scenario {
         }
         swaps.sort_by_key(|s| s.step);
 
+        let mut links = Links::default();
+        let mut process_faults = Vec::new();
+        for (i, fault) in raw.faults.iter().enumerate() {
+            let key = format!("faults[{i}]");
+            let in_run = |field: &str, at_s: f64| {
+                if at_s.is_finite() && at_s >= 0.0 && at_s < duration_s {
+                    Ok((at_s / ts_s).round() as u64)
+                } else {
+                    Err(invalid(&format!("{key}.{field}"), at_s.to_string(), "expected a time inside the run"))
+                }
+            };
+            let ecu_ref = |name: &str| match name {
+                "plant" => Ok(EcuRef::Plant),
+                "disturbance" => Ok(EcuRef::Disturbance),
+                other => other
+                    .strip_prefix("controllers.")
+                    .and_then(|n| controllers.iter().position(|c| c.name == n))
+                    .map(EcuRef::Controller)
+                    .ok_or_else(|| invalid(&format!("{key}.ecu"), format!("\"{other}\""), "expected `plant`, `disturbance` or `controllers.NAME`")),
+            };
+            match fault {
+                FaultSpec::Link { link, delay_ms, jitter_ms, drop_rate, seed } => {
+                    let lf = bus::link::LinkFault {
+                        delay_ms: *delay_ms,
+                        jitter_ms: *jitter_ms,
+                        drop_rate: *drop_rate,
+                        seed: seed.unwrap_or(raw.seed.wrapping_add(i as u64)),
+                    };
+                    lf.validate().map_err(|e| invalid(&format!("{key}.{}", e.field), e.value.to_string(), &format!("expected {}", e.expected)))?;
+                    match link {
+                        LinkName::ControllerToPlant => links.controller_to_plant = lf,
+                        LinkName::PlantToController => links.plant_to_controller = lf,
+                    }
+                }
+                FaultSpec::Kill { ecu, at_s } => process_faults.push(ProcessFault {
+                    ecu: ecu_ref(ecu)?,
+                    at_step: in_run("at_s", *at_s)?,
+                    stall_s: None,
+                }),
+                FaultSpec::Stall { ecu, at_s, duration_s } => {
+                    if !(duration_s.is_finite() && *duration_s > 0.0 && *duration_s <= 60.0) {
+                        return Err(invalid(&format!("{key}.duration_s"), duration_s.to_string(), "expected a stall of (0, 60] s"));
+                    }
+                    process_faults.push(ProcessFault {
+                        ecu: ecu_ref(ecu)?,
+                        at_step: in_run("at_s", *at_s)?,
+                        stall_s: Some(*duration_s),
+                    })
+                }
+            }
+        }
+
         Ok(Self {
             name: raw.name.unwrap_or_else(|| {
                 path.file_stem()
@@ -402,6 +519,8 @@ impl Scenario {
             active,
             timing: raw.timing,
             swaps,
+            links,
+            process_faults,
         })
     }
 
@@ -433,6 +552,14 @@ impl Scenario {
         self.active = 0;
         self.swaps.clear();
         Ok(())
+    }
+
+    /// Sample time and plant substep in integer nanoseconds, and substeps per sample: the time
+    /// base of lockstep runs and link models.
+    pub fn time_base_ns(&self) -> (u64, u64, u64) {
+        let ts_ns = (self.ts_s * 1e9).round() as u64;
+        let sub_ns = (self.plant.substep_s * 1e9).round() as u64;
+        (ts_ns, sub_ns, ts_ns / sub_ns)
     }
 
     /// Which controller is active at `step`, after the scheduled swaps.
@@ -517,6 +644,28 @@ kd = 0.0
         .unwrap_err()
         .to_string();
         assert!(err.contains("`events[0].swap_to` = \"nope\""), "{err}");
+    }
+
+    #[test]
+    fn faults_resolve_and_bad_ones_are_named() {
+        let s = parse(&format!(
+            "{MINIMAL}\n[[faults]]\nkind = \"link\"\nlink = \"controller-to-plant\"\ndelay_ms = 20.0\n[[faults]]\nkind = \"kill\"\necu = \"controllers.main\"\nat_s = 2.0\n"
+        ))
+        .unwrap();
+        assert_eq!(s.links.controller_to_plant.delay_ms, 20.0);
+        assert!(s.links.plant_to_controller.is_ideal());
+        assert_eq!(s.process_faults[0].ecu, EcuRef::Controller(0));
+        assert_eq!(s.process_faults[0].at_step, 200);
+        let err = parse(&format!(
+            "{MINIMAL}\n[[faults]]\nkind = \"link\"\nlink = \"controller-to-plant\"\ndrop_rate = 1.5\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("`faults[0].drop_rate` = 1.5"), "{err}");
+        let err = parse(&format!("{MINIMAL}\n[[faults]]\nkind = \"kill\"\necu = \"brakes\"\nat_s = 1.0\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`faults[0].ecu` = \"brakes\""), "{err}");
     }
 
     #[test]

@@ -2,13 +2,23 @@
 //! lockstep multi-process run must produce the same samples bit for bit.
 //!
 //! Step k, t_k = k * Ts: the plant reports y(k); the environment gives r(k), d(k); every
-//! controller (active and standby) computes its command from y(k), r(k), d(k) and the command
-//! applied over the previous sample; the active one's u(k) is applied with d(k) over
-//! [t_k, t_k+1) (zero-order hold).
+//! controller (active and standby) computes its command from y(k), r(k), d(k); the active one's
+//! u(k) is applied with d(k) over [t_k, t_k+1) (zero-order hold).
+//!
+//! The base command of a velocity-form controller (`ControllerInput::u_prev_pct`) is its own
+//! previous output if it was the active controller at k-1, and otherwise the command in effect
+//! at the plant at t_k (what the plant reports as applied). So a standby controller tracks the
+//! loop and takes over without a bump, and an active one keeps its increments even when the
+//! actuation link delays them.
+//!
+//! Faulty links ([`bus::link`]) sit between controller and plant in both directions: commands
+//! take effect at the plant substep on which they arrive; the controller sees the newest
+//! measurement that has arrived at its sample instant.
 
 use crate::scenario::Scenario;
 use controller::{Controller, ControllerInput, ControllerOutput};
 use disturbance::EnvironmentSample;
+use bus::link::{drive_sample, DelayLine};
 use plant::{PlantInput, VehicleOutput};
 
 /// One row of a run: everything recorded at sample k.
@@ -54,28 +64,44 @@ pub fn build_controllers(sc: &Scenario) -> Result<Vec<Controller>, SimError> {
         .collect()
 }
 
+/// The base command of controller `c` at `step` (see the module doc).
+pub fn base_command(sc: &Scenario, c: usize, step: u64, own_last: f64, applied: f64) -> f64 {
+    if step > 0 && sc.active_at(step - 1) == c {
+        own_last
+    } else {
+        applied
+    }
+}
+
 /// Runs the scenario in process, calling `sink` with every sample in order.
 pub fn run(sc: &Scenario, mut sink: impl FnMut(&Sample)) -> Result<(), SimError> {
     let env = sc.environment.build()?;
     let mut vehicle = sc.plant.build()?;
     let mut controllers = build_controllers(sc)?;
     let mut outputs = vec![ControllerOutput::default(); controllers.len()];
-    let mut u_prev_pct = 0.0;
+    let (ts_ns, substep_ns, substeps) = sc.time_base_ns();
+    let mut to_plant = DelayLine::new(&sc.links.controller_to_plant, 0.0_f64);
+    let mut to_controller = DelayLine::new(&sc.links.plant_to_controller, vehicle.output());
+    // Command in effect at the plant at the start of the current sample.
+    let mut applied_pct = 0.0;
     for step in 0..sc.steps {
+        let t_ns = step * ts_ns;
         let t_s = step as f64 * sc.ts_s;
         let d = env.sample(t_s);
         let y = vehicle.output();
-        let input = ControllerInput {
-            step,
-            t_s,
-            v_ref_mps: d.v_ref_mps,
-            v_mps: y.v_mps,
-            wind_mps: d.wind_mps,
-            slope_rad: d.slope_rad,
-            u_prev_pct,
-        };
-        for (c, out) in controllers.iter_mut().zip(outputs.iter_mut()) {
-            *out = c.step(&input);
+        to_controller.send(step, t_ns, y);
+        let (_, y_seen) = to_controller.poll(t_ns);
+        for (c, (ctrl, out)) in controllers.iter_mut().zip(outputs.iter_mut()).enumerate() {
+            let input = ControllerInput {
+                step,
+                t_s,
+                v_ref_mps: d.v_ref_mps,
+                v_mps: y_seen.v_mps,
+                wind_mps: d.wind_mps,
+                slope_rad: d.slope_rad,
+                u_prev_pct: base_command(sc, c, step, out.u_pct, applied_pct),
+            };
+            *out = ctrl.step(&input);
         }
         let active = sc.active_at(step);
         let cmd = outputs[active];
@@ -87,17 +113,17 @@ pub fn run(sc: &Scenario, mut sink: impl FnMut(&Sample)) -> Result<(), SimError>
             cmd,
             controller: active,
         });
-        vehicle
-            .step(
-                &PlantInput {
-                    u_pct: cmd.u_pct,
-                    wind_mps: d.wind_mps,
-                    slope_rad: d.slope_rad,
-                },
-                sc.ts_s,
-            )
-            .map_err(|source| SimError::Step { step, source })?;
-        u_prev_pct = cmd.u_pct;
+        to_plant.send(step, t_ns, cmd.u_pct);
+        drive_sample(&mut to_plant, t_ns, substeps, substep_ns, |u_pct, n| {
+            applied_pct = u_pct;
+            let input = PlantInput {
+                u_pct,
+                wind_mps: d.wind_mps,
+                slope_rad: d.slope_rad,
+            };
+            vehicle.step(&input, n as f64 * sc.plant.substep_s).map(|_| ())
+        })
+        .map_err(|source| SimError::Step { step, source })?;
     }
     Ok(())
 }
