@@ -46,9 +46,24 @@ impl LinkFault {
                 })
             }
         };
-        check("delay_ms", self.delay_ms, (0.0..=10_000.0).contains(&self.delay_ms), "a delay in [0, 10000] ms")?;
-        check("jitter_ms", self.jitter_ms, (0.0..=10_000.0).contains(&self.jitter_ms), "a jitter in [0, 10000] ms")?;
-        check("drop_rate", self.drop_rate, (0.0..1.0).contains(&self.drop_rate), "a probability in [0, 1)")
+        check(
+            "delay_ms",
+            self.delay_ms,
+            (0.0..=10_000.0).contains(&self.delay_ms),
+            "a delay in [0, 10000] ms",
+        )?;
+        check(
+            "jitter_ms",
+            self.jitter_ms,
+            (0.0..=10_000.0).contains(&self.jitter_ms),
+            "a jitter in [0, 10000] ms",
+        )?;
+        check(
+            "drop_rate",
+            self.drop_rate,
+            (0.0..1.0).contains(&self.drop_rate),
+            "a probability in [0, 1)",
+        )
     }
 
     pub fn is_ideal(&self) -> bool {
@@ -250,7 +265,10 @@ mod tests {
             let (step, v) = l.poll(t * 1_000_000);
             if let Some(s) = step {
                 assert_eq!(s, v);
-                assert!(last.is_none_or(|p| s >= p), "went back from {last:?} to {s}");
+                assert!(
+                    last.is_none_or(|p| s >= p),
+                    "went back from {last:?} to {s}"
+                );
                 last = Some(s);
             }
         }

@@ -23,6 +23,8 @@ struct Cli {
 enum Command {
     /// Run a scenario and write trace.csv, metrics.json (and timing.json) to --out.
     Run(RunArgs),
+    /// Control quality against injected controller-to-plant delay, per controller.
+    SweepDelay(SweepArgs),
     /// Benchmarks that print a table; the last line is machine-readable.
     Bench {
         /// What to measure.
@@ -46,6 +48,28 @@ struct RunArgs {
     controller: Option<String>,
 }
 
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Actuation delays to inject, in ms (0 is always included as the reference).
+    #[arg(long, default_value = "0,5,10,20,50,100")]
+    delays: String,
+    /// Controllers to compare: scenario instance names or kinds, comma separated
+    /// (default: every controller of the scenario).
+    #[arg(long, value_delimiter = ',')]
+    controllers: Vec<String>,
+    /// Extra uniform jitter on top of each delay, in ms (seeded by the scenario).
+    #[arg(long, default_value_t = 0.0)]
+    jitter_ms: f64,
+    /// Relative MSE increase still counted as tolerated.
+    #[arg(long, default_value_t = 0.25)]
+    tolerance: f64,
+    /// Output directory for sweep.md, sweep.json and delay-sweep.svg.
+    #[arg(long, default_value = "runs/sweep")]
+    out: PathBuf,
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum BenchTarget {
     /// Plant substeps per second and the in-process WLTC time.
@@ -63,6 +87,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),
+        Command::SweepDelay(args) => sweep_delay(args),
         Command::Bench { what } => match what {
             BenchTarget::Plant => bench_plant(),
         },
@@ -118,6 +143,28 @@ fn run(args: RunArgs) -> Result<()> {
         sc.steps as f64 * sc.ts_s,
         wall_s,
         sc.steps as f64 * sc.ts_s / wall_s,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn sweep_delay(args: SweepArgs) -> Result<()> {
+    use supervisor::sweep;
+    let sc = load(&args.scenario, None)?;
+    let settings = sweep::SweepSettings {
+        delays_ms: sweep::parse_delays(&args.delays)?,
+        controllers: args.controllers,
+        jitter_ms: args.jitter_ms,
+        tolerance: args.tolerance,
+    };
+    let started = Instant::now();
+    let report = sweep::sweep(&sc, &settings)?;
+    report.write(&args.out)?;
+    print!("{}", report.markdown());
+    println!(
+        "{} runs in {:.1} s; wrote {}",
+        report.points.len(),
+        started.elapsed().as_secs_f64(),
         args.out.display()
     );
     Ok(())

@@ -85,7 +85,9 @@ pub fn decimate(points: &[(f64, f64)], buckets: usize) -> Vec<(f64, f64)> {
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -104,8 +106,11 @@ pub fn write_svg(path: &Path, panels: &[Panel]) -> Result<(), PlotError> {
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let areas = root.split_evenly((panels.len().max(1), 1));
     for (panel, area) in panels.iter().zip(areas.iter()) {
-        let decimated: Vec<Vec<(f64, f64)>> =
-            panel.series.iter().map(|s| decimate(&s.points, 1500)).collect();
+        let decimated: Vec<Vec<(f64, f64)>> = panel
+            .series
+            .iter()
+            .map(|s| decimate(&s.points, 1500))
+            .collect();
         let (x0, x1) = range(decimated.iter().flatten().map(|p| p.0));
         let (y0, y1) = range(decimated.iter().flatten().map(|p| p.1));
         let mut chart = ChartBuilder::on(area)

@@ -458,7 +458,11 @@ impl Scenario {
                 if at_s.is_finite() && at_s >= 0.0 && at_s < duration_s {
                     Ok((at_s / ts_s).round() as u64)
                 } else {
-                    Err(invalid(&format!("{key}.{field}"), at_s.to_string(), "expected a time inside the run"))
+                    Err(invalid(
+                        &format!("{key}.{field}"),
+                        at_s.to_string(),
+                        "expected a time inside the run",
+                    ))
                 }
             };
             let ecu_ref = |name: &str| match name {
@@ -468,17 +472,35 @@ impl Scenario {
                     .strip_prefix("controllers.")
                     .and_then(|n| controllers.iter().position(|c| c.name == n))
                     .map(EcuRef::Controller)
-                    .ok_or_else(|| invalid(&format!("{key}.ecu"), format!("\"{other}\""), "expected `plant`, `disturbance` or `controllers.NAME`")),
+                    .ok_or_else(|| {
+                        invalid(
+                            &format!("{key}.ecu"),
+                            format!("\"{other}\""),
+                            "expected `plant`, `disturbance` or `controllers.NAME`",
+                        )
+                    }),
             };
             match fault {
-                FaultSpec::Link { link, delay_ms, jitter_ms, drop_rate, seed } => {
+                FaultSpec::Link {
+                    link,
+                    delay_ms,
+                    jitter_ms,
+                    drop_rate,
+                    seed,
+                } => {
                     let lf = bus::link::LinkFault {
                         delay_ms: *delay_ms,
                         jitter_ms: *jitter_ms,
                         drop_rate: *drop_rate,
                         seed: seed.unwrap_or(raw.seed.wrapping_add(i as u64)),
                     };
-                    lf.validate().map_err(|e| invalid(&format!("{key}.{}", e.field), e.value.to_string(), &format!("expected {}", e.expected)))?;
+                    lf.validate().map_err(|e| {
+                        invalid(
+                            &format!("{key}.{}", e.field),
+                            e.value.to_string(),
+                            &format!("expected {}", e.expected),
+                        )
+                    })?;
                     match link {
                         LinkName::ControllerToPlant => links.controller_to_plant = lf,
                         LinkName::PlantToController => links.plant_to_controller = lf,
@@ -489,9 +511,17 @@ impl Scenario {
                     at_step: in_run("at_s", *at_s)?,
                     stall_s: None,
                 }),
-                FaultSpec::Stall { ecu, at_s, duration_s } => {
+                FaultSpec::Stall {
+                    ecu,
+                    at_s,
+                    duration_s,
+                } => {
                     if !(duration_s.is_finite() && *duration_s > 0.0 && *duration_s <= 60.0) {
-                        return Err(invalid(&format!("{key}.duration_s"), duration_s.to_string(), "expected a stall of (0, 60] s"));
+                        return Err(invalid(
+                            &format!("{key}.duration_s"),
+                            duration_s.to_string(),
+                            "expected a stall of (0, 60] s",
+                        ));
                     }
                     process_faults.push(ProcessFault {
                         ecu: ecu_ref(ecu)?,
@@ -662,9 +692,11 @@ kd = 0.0
         .unwrap_err()
         .to_string();
         assert!(err.contains("`faults[0].drop_rate` = 1.5"), "{err}");
-        let err = parse(&format!("{MINIMAL}\n[[faults]]\nkind = \"kill\"\necu = \"brakes\"\nat_s = 1.0\n"))
-            .unwrap_err()
-            .to_string();
+        let err = parse(&format!(
+            "{MINIMAL}\n[[faults]]\nkind = \"kill\"\necu = \"brakes\"\nat_s = 1.0\n"
+        ))
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("`faults[0].ecu` = \"brakes\""), "{err}");
     }
 

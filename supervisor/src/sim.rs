@@ -16,9 +16,9 @@
 //! measurement that has arrived at its sample instant.
 
 use crate::scenario::Scenario;
+use bus::link::{drive_sample, DelayLine};
 use controller::{Controller, ControllerInput, ControllerOutput};
 use disturbance::EnvironmentSample;
-use bus::link::{drive_sample, DelayLine};
 use plant::{PlantInput, VehicleOutput};
 
 /// One row of a run: everything recorded at sample k.
@@ -121,7 +121,9 @@ pub fn run(sc: &Scenario, mut sink: impl FnMut(&Sample)) -> Result<(), SimError>
                 wind_mps: d.wind_mps,
                 slope_rad: d.slope_rad,
             };
-            vehicle.step(&input, n as f64 * sc.plant.substep_s).map(|_| ())
+            vehicle
+                .step(&input, n as f64 * sc.plant.substep_s)
+                .map(|_| ())
         })
         .map_err(|source| SimError::Step { step, source })?;
     }
