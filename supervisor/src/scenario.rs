@@ -247,7 +247,7 @@ impl Scenario {
         let base = path.parent().unwrap_or(Path::new("."));
 
         let ts_s = raw.sample_time_s;
-        if !(ts_s.is_finite() && ts_s >= 1e-4 && ts_s <= 1.0) {
+        if !(ts_s.is_finite() && (1e-4..=1.0).contains(&ts_s)) {
             return Err(invalid(
                 "sample_time_s",
                 ts_s.to_string(),
