@@ -126,6 +126,37 @@ pub struct Recorder {
     names: Vec<String>,
     pub metrics: MetricsAccumulator,
     line: String,
+    events: BufWriter<File>,
+    previous: Option<(usize, f64)>,
+    swap_cause: Option<String>,
+}
+
+/// One line of `events.jsonl`: what happened, at which sample.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Event {
+    pub step: u64,
+    pub t_s: f64,
+    #[serde(flatten)]
+    pub kind: EventKind,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "kebab-case")]
+pub enum EventKind {
+    /// The applied command switched controller; `bump_pct` = |u(k) - u(k-1)|.
+    Swap {
+        from: String,
+        to: String,
+        bump_pct: f64,
+        /// `schedule`, `failover`, `user`.
+        cause: String,
+    },
+    /// A fault was injected or detected.
+    Fault { ecu: String, what: String },
+    /// What the supervisor or plant did about a fault.
+    Action { what: String },
+    /// A command missed its deadline.
+    DeadlineMiss { link: String, late_us: Option<f64> },
 }
 
 impl Recorder {
@@ -148,6 +179,9 @@ impl Recorder {
             names: sc.controllers.iter().map(|c| c.name.clone()).collect(),
             metrics: MetricsAccumulator::new(sc),
             line: String::with_capacity(256),
+            events: BufWriter::new(File::create(dir.join("events.jsonl"))?),
+            previous: None,
+            swap_cause: None,
         })
     }
 
@@ -159,6 +193,23 @@ impl Recorder {
         use std::fmt::Write as _;
         self.metrics.add(s);
         self.plot.add(s);
+        if let Some((prev, u_prev)) = self.previous {
+            if prev != s.controller {
+                let name = |i: usize| self.names.get(i).cloned().unwrap_or_else(|| "?".into());
+                let cause = self.swap_cause.take().unwrap_or_else(|| "schedule".into());
+                self.event(&Event {
+                    step: s.step,
+                    t_s: s.t_s,
+                    kind: EventKind::Swap {
+                        from: name(prev),
+                        to: name(s.controller),
+                        bump_pct: (s.cmd.u_pct - u_prev).abs(),
+                        cause,
+                    },
+                })?;
+            }
+        }
+        self.previous = Some((s.controller, s.cmd.u_pct));
         let name = self.names.get(s.controller).map_or("?", |n| n.as_str());
         self.line.clear();
         let _ = writeln!(
@@ -186,6 +237,18 @@ impl Recorder {
         self.trace.write_all(self.line.as_bytes())
     }
 
+    /// Appends an event to `events.jsonl` (flushed at once: events matter most when a run dies).
+    pub fn event(&mut self, e: &Event) -> std::io::Result<()> {
+        serde_json::to_writer(&mut self.events, e).map_err(std::io::Error::other)?;
+        self.events.write_all(b"\n")?;
+        self.events.flush()
+    }
+
+    /// Names the cause of the next controller change the trace shows (default `schedule`).
+    pub fn set_swap_cause(&mut self, cause: &str) {
+        self.swap_cause = Some(cause.to_string());
+    }
+
     /// Flushes what has been recorded so far (called on a fault, so the trace survives).
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.trace.flush()
@@ -194,6 +257,7 @@ impl Recorder {
     /// Completes the run: flushes the trace, writes `metrics.json` and a complete `status.json`.
     pub fn finish(mut self, sc: &Scenario) -> std::io::Result<Metrics> {
         self.trace.flush()?;
+        self.events.flush()?;
         let metrics = self.metrics.finish(sc);
         write_json(&self.dir.join("metrics.json"), &metrics)?;
         self.plot
@@ -206,6 +270,7 @@ impl Recorder {
     /// Marks the run incomplete: the trace holds the samples up to the failure.
     pub fn fail(mut self, error: &str) -> std::io::Result<()> {
         self.trace.flush()?;
+        self.events.flush()?;
         write_status(&self.dir, false, Some(error))
     }
 }

@@ -129,3 +129,103 @@ pub fn run(sc: &Scenario, mut sink: impl FnMut(&Sample)) -> Result<(), SimError>
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::Recorder;
+    use std::path::Path;
+
+    const TWO_CONTROLLERS: &str = r#"
+duration_s = 40.0
+active = "a"
+[reference]
+kind = "points"
+points = [[0.0, 0.0], [5.0, 0.0], [15.0, 12.0], [25.0, 12.0], [32.0, 6.0], [40.0, 6.0]]
+[controllers.a]
+kind = "pid"
+kp = 20.0
+ki = 2.0
+kd = 0.0
+[controllers.b]
+kind = "pid"
+kp = 8.0
+ki = 4.0
+kd = 0.5
+"#;
+
+    fn max_step_change(samples: &[Sample]) -> f64 {
+        samples
+            .windows(2)
+            .map(|w| (w[1].cmd.u_pct - w[0].cmd.u_pct).abs())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn scheduled_swap_is_bumpless_and_logged() {
+        let swapped_text = format!("{TWO_CONTROLLERS}\n[[events]]\nat_s = 20.0\nswap_to = \"b\"\n");
+        let plain = Scenario::parse(TWO_CONTROLLERS, Path::new("t.toml")).unwrap();
+        let swapped = Scenario::parse(&swapped_text, Path::new("t.toml")).unwrap();
+        let mut without = Vec::new();
+        run(&plain, |s| without.push(*s)).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let mut rec = Recorder::create(dir.path(), &swapped).unwrap();
+        let mut with = Vec::new();
+        run(&swapped, |s| {
+            with.push(*s);
+            rec.add(s).unwrap();
+        })
+        .unwrap();
+        rec.finish(&swapped).unwrap();
+
+        let k = 2000;
+        assert_eq!(with[k - 1].controller, 0);
+        assert_eq!(with[k].controller, 1);
+        let bump = (with[k].cmd.u_pct - with[k - 1].cmd.u_pct).abs();
+        assert!(
+            bump <= max_step_change(&without),
+            "bump {bump} > largest change without swap {}",
+            max_step_change(&without)
+        );
+        let events = std::fs::read_to_string(dir.path().join("events.jsonl")).unwrap();
+        let line = events.lines().next().expect("one swap event");
+        let e: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(e["event"], "swap");
+        assert_eq!(e["step"], 2000);
+        assert_eq!(e["from"], "a");
+        assert_eq!(e["to"], "b");
+        assert!((e["bump_pct"].as_f64().unwrap() - bump).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_controller_without_the_tracking_rule_would_bump() {
+        // The same swap where the standby integrates its own output instead of the applied
+        // command: it has drifted, so the bump is large. This is what base_command prevents.
+        let sc = Scenario::parse(TWO_CONTROLLERS, Path::new("t.toml")).unwrap();
+        let mut applied = Vec::new();
+        run(&sc, |s| applied.push(s.cmd.u_pct)).unwrap();
+        let mut drifting = controller::Controller::new(&sc.controllers[1].spec, sc.ts_s).unwrap();
+        let env = sc.environment.build().unwrap();
+        let mut own = 0.0;
+        let mut vehicle_speed = Vec::new();
+        run(&sc, |s| vehicle_speed.push(s.y.v_mps)).unwrap();
+        for k in 0..2000u64 {
+            let d = env.sample(k as f64 * sc.ts_s);
+            own = drifting
+                .step(&ControllerInput {
+                    step: k,
+                    t_s: k as f64 * sc.ts_s,
+                    v_ref_mps: d.v_ref_mps,
+                    v_mps: vehicle_speed[k as usize],
+                    u_prev_pct: own,
+                    ..Default::default()
+                })
+                .u_pct;
+        }
+        assert!(
+            (own - applied[1999]).abs() > 1.0,
+            "standby drifted by {}",
+            (own - applied[1999]).abs()
+        );
+    }
+}
