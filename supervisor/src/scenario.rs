@@ -703,7 +703,7 @@ kd = 0.0
     #[test]
     fn swaps_resolve_to_steps() {
         let text = format!(
-            "{MINIMAL}\nactive = \"main\"\n[controllers.other]\nkind = \"pid\"\nkp = 1.0\nki = 0.0\nkd = 0.0\n[[events]]\nat_s = 5.0\nswap_to = \"other\"\n"
+            "active = \"main\"\n{MINIMAL}\n[controllers.other]\nkind = \"pid\"\nkp = 1.0\nki = 0.0\nkd = 0.0\n[[events]]\nat_s = 5.0\nswap_to = \"other\"\n"
         );
         let s = parse(&text).unwrap();
         let other = s
