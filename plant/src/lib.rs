@@ -1,12 +1,25 @@
 //! Longitudinal vehicle model of the paper's section II (eq 1 to eq 7), Table 4 defaults.
 //!
 //! A pure core: [`Vehicle`] is a plain struct with a [`Vehicle::step`] method and no I/O.
+//! Where each equation lives: eq 1 [`body::Body::acceleration`], eq 2 [`drivetrain::gearbox`],
+//! eq 3 [`motor::electrical_power`], eq 4 [`wheel::Axle::angular_acceleration`],
+//! eq 5 [`tyre::MagicFormula::force`], eq 6 [`brake::disc_torque`],
+//! eq 7 [`battery::Battery::current`]; the integrator is [`integrate::step`].
 
+pub mod actuator;
+pub mod battery;
+pub mod body;
+pub mod brake;
+pub mod drivetrain;
+pub mod integrate;
+pub mod motor;
 pub mod params;
+pub mod tyre;
 pub mod vehicle;
+pub mod wheel;
 
 pub use params::VehicleParams;
-pub use vehicle::{InitialState, PlantError, PlantInput, Vehicle, VehicleOutput};
+pub use vehicle::{InitialState, PlantError, PlantInput, TyreForces, Vehicle, VehicleOutput};
 
 /// What the plant ECU (or an in-process run) is built from.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
