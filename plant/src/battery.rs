@@ -72,23 +72,35 @@ impl Battery {
         self.capacity_c
     }
 
-    /// eq 7: terminal voltage u_b = N_s (V_oc(SOC) - R_b(SOC) I_b / N_p), with the current I_b
-    /// that delivers the electrical power `power_w` (from eq 3; negative = charging):
-    /// u_b I_b = P gives R I^2 - E I + P = 0, solved in its cancellation-free form
-    /// I = 2P / (E + sqrt(E^2 - 4 R P)). A demand above the pack's maximum deliverable power
-    /// E^2/(4R) is limited to it. Returns (I_b, u_b).
+    /// eq 7 over one step of `h_s` seconds: the current I_b that delivers the electrical power
+    /// `power_w` (from eq 3; negative = charging) at the terminal voltage
+    /// u_b = N_s (V_oc(SOC) - R_b(SOC) I_b / N_p), and the SOC after the step,
+    /// SOC - I_b h / C_b (kept in [0, 1]).
+    ///
+    /// u_b I_b = P gives R I^2 - E I + P = 0 (E, R: pack OCV and resistance), solved in its
+    /// cancellation-free form I = 2P / (E + sqrt(E^2 - 4 R P)). A demand above the pack's
+    /// maximum deliverable power E^2/(4R) is limited to it, so the current is always finite.
     #[inline]
-    pub fn current(&self, soc: f64, power_w: f64) -> (f64, f64) {
+    pub fn step(&self, soc: f64, power_w: f64, h_s: f64) -> BatteryStep {
         let e = self.ocv.at(soc);
         let r = self.resistance.at(soc);
         let disc = (e * e - 4.0 * r * power_w).max(0.0);
         let i = 2.0 * power_w / (e + disc.sqrt());
-        (i, e - r * i)
+        BatteryStep {
+            current_a: i,
+            voltage_v: e - r * i,
+            soc: (soc - i * h_s / self.capacity_c).clamp(0.0, 1.0),
+        }
     }
+}
 
-    /// SOC integration of eq 7 over a step: SOC -= I_b h / C_b, kept in [0, 1].
-    #[inline]
-    pub fn integrate_soc(&self, soc: f64, current_a: f64, h_s: f64) -> f64 {
-        (soc - current_a * h_s / self.capacity_c).clamp(0.0, 1.0)
-    }
+/// Result of [`Battery::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryStep {
+    /// Pack current I_b, positive = discharging.
+    pub current_a: f64,
+    /// Terminal voltage u_b.
+    pub voltage_v: f64,
+    /// SOC at the end of the step.
+    pub soc: f64,
 }

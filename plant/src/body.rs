@@ -48,7 +48,7 @@ impl Body {
         ((traction_n - f.aero_n - f.grade_n) / self.mass_kg, f)
     }
 
-    /// Rolling resistance force of eq 1 for a normal load (the per-wheel share of F_r).
+    /// Rolling resistance C_r F_z for a normal load (one axle's share of F_r).
     pub fn rolling_force(&self, normal_load_n: f64) -> f64 {
         self.rolling_resistance * normal_load_n
     }

@@ -4,7 +4,7 @@
 //! Where each equation lives: eq 1 [`body::Body::acceleration`], eq 2 [`drivetrain::gearbox`],
 //! eq 3 [`motor::electrical_power`], eq 4 [`wheel::Axle::angular_acceleration`],
 //! eq 5 [`tyre::MagicFormula::force`], eq 6 [`brake::disc_torque`],
-//! eq 7 [`battery::Battery::current`]; the integrator is [`integrate::step`].
+//! eq 7 [`battery::Battery::step`]; the integrator is [`integrate::step`].
 
 pub mod actuator;
 pub mod battery;

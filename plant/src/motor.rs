@@ -113,7 +113,7 @@ impl Motor {
 ///
 /// `T_e` is the reference torque (the motor is static: T_e = T_e-ref) and omega the motor speed.
 /// The battery current then follows from this power and the battery's terminal voltage (eq 7,
-/// [`crate::battery::Battery::current`]); eq 3 as printed divides by u_b, which itself depends on
+/// [`crate::battery::Battery::step`]); eq 3 as printed divides by u_b, which itself depends on
 /// I_b through eq 7, so the two are solved together there.
 #[inline]
 pub fn electrical_power(torque_nm: f64, w_radps: f64, efficiency: f64) -> f64 {

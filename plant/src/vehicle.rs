@@ -267,10 +267,11 @@ impl Vehicle {
         };
         let (fz_f, fz_r) = vehicle.model.axles.normal_loads(weight, 0.0);
         vehicle.tyres.fz_n = [fz_f, fz_r];
-        let (i, u) = vehicle
+        let b = vehicle
             .model
             .battery
-            .current(initial.soc, vehicle.model.aux_power_w);
+            .step(initial.soc, vehicle.model.aux_power_w, 0.0);
+        let (i, u) = (b.current_a, b.voltage_v);
         vehicle.out = VehicleOutput {
             v_mps: initial.v_mps,
             wheel_speed_radps: w0,
@@ -442,8 +443,9 @@ impl Vehicle {
         // Battery (eq 3 -> eq 7).
         let eta = m.motor.efficiency(t_e, w_m);
         let p_elec = motor::electrical_power(t_e, w_m, eta) + m.aux_power_w;
-        let (i_b, u_b) = m.battery.current(self.soc, p_elec);
-        self.soc = m.battery.integrate_soc(self.soc, i_b, h);
+        let b = m.battery.step(self.soc, p_elec, h);
+        let (i_b, u_b) = (b.current_a, b.voltage_v);
+        self.soc = b.soc;
 
         self.fx_total_n = fx[0] + fx[1];
         self.tyres = TyreForces { fx_n: fx, fz_n: fz };

@@ -64,7 +64,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::Bench { what } => match what {
-            BenchTarget::Plant => bench_plant(),
+            BenchTarget::Plant => crate::bench_plant::run(),
         },
     };
     match result {
@@ -121,8 +121,4 @@ fn run(args: RunArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-fn bench_plant() -> Result<()> {
-    anyhow::bail!("bench plant: not built yet")
 }
