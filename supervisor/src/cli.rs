@@ -89,7 +89,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::SweepDelay(args) => sweep_delay(args),
         Command::Bench { what } => match what {
-            BenchTarget::Plant => bench_plant(),
+            BenchTarget::Plant => crate::bench_plant::run(),
         },
     };
     match result {
@@ -170,6 +170,3 @@ fn sweep_delay(args: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn bench_plant() -> Result<()> {
-    anyhow::bail!("bench plant: not built yet")
-}
