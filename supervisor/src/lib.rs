@@ -5,6 +5,7 @@ pub mod record;
 pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod stress;
 pub mod sweep;
 
 pub use scenario::Scenario;
