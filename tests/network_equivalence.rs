@@ -98,6 +98,21 @@ fn a_scheduled_swap_with_a_standby_is_byte_identical() {
 }
 
 #[test]
+fn simulated_link_faults_are_byte_identical() {
+    // Actuation delay with jitter and drops, and a sensing delay: the plant ECU runs the same
+    // seeded link models as the in-process loop, with a standby tracking the loop.
+    let text = std::fs::read_to_string(scenario("sc2-wind-slope.toml")).unwrap();
+    let text = format!(
+        "{}\n[controllers.soft]\nkind = \"pid\"\nkp = 8.0\nki = 0.5\nkd = 0.0\n[[events]]\nat_s = 90.0\nswap_to = \"soft\"\n[[faults]]\nkind = \"link\"\nlink = \"controller-to-plant\"\ndelay_ms = 23.0\njitter_ms = 7.0\ndrop_rate = 0.05\n[[faults]]\nkind = \"link\"\nlink = \"plant-to-controller\"\ndelay_ms = 12.0\n",
+        text.replacen("duration_s = 180.0", "duration_s = 180.0\nactive = \"pid\"", 1)
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("faults.toml");
+    std::fs::write(&sc, text).unwrap();
+    assert_same_trace(&sc, &[], "links");
+}
+
+#[test]
 fn four_simultaneous_runs_match_a_run_alone() {
     let sc = scenario("sc2-wind-slope.toml");
     let dir = tempfile::tempdir().unwrap();

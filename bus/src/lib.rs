@@ -7,6 +7,7 @@
 //!
 //! Models never depend on this crate's transport; ECU shells do.
 
+pub mod link;
 pub mod lockstep;
 pub mod names;
 pub mod port;

@@ -74,14 +74,17 @@ pub struct Disturbance {
 /// | 104    | f64  | `brake_pct`            |
 /// | 112    | f64  | `u_applied_pct`        |
 /// | 120    | f64  | `battery_energy_j`     |
-/// | 128    | u64  | `command_recv_ns`      |
-/// | 136    | u32  | `applied_controller`   |
-/// | 140    | u32  | `status`               |
+/// | 128    | f64  | `v_meas_mps`           |
+/// | 136    | u64  | `command_recv_ns`      |
+/// | 144    | u32  | `applied_controller`   |
+/// | 148    | u32  | `status`               |
 ///
-/// Size 144 bytes, type name `cosim::PlantOutput/v1`. `applied_controller` is the index of the
+/// Size 152 bytes, type name `cosim::PlantOutput/v1`. `applied_controller` is the index of the
 /// controller instance (scenario order) whose command was applied, [`NO_CONTROLLER`] before the
-/// first command. `command_recv_ns` is CLOCK_MONOTONIC when the plant received that command (0
-/// before the first), so the controller-to-plant latency is measured from the messages themselves.
+/// first command. `u_applied_pct` is the command in effect at the plant at t_k. `v_meas_mps` is
+/// the speed measurement controllers must use: `v_mps` after the scenario's simulated
+/// plant-to-controller link fault (equal to `v_mps` on an ideal link). `command_recv_ns` is
+/// CLOCK_MONOTONIC when the plant received that command (0 before the first), so the controller-to-plant latency is measured from the messages themselves.
 /// `status` is a bit set of [`plant_status`] flags.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("cosim::PlantOutput/v1")]
@@ -104,6 +107,8 @@ pub struct PlantOutput {
     pub u_applied_pct: f64,
     /// Net energy drawn from the battery since the start (regeneration subtracts).
     pub battery_energy_j: f64,
+    /// The speed controllers use (after the simulated link fault, see the table above).
+    pub v_meas_mps: f64,
     /// When the applied command arrived (CLOCK_MONOTONIC ns), 0 before the first command.
     pub command_recv_ns: u64,
     pub applied_controller: u32,
@@ -265,11 +270,12 @@ mod tests {
     fn layouts_match_the_documented_tables() {
         assert_eq!(size_of::<Reference>(), 32);
         assert_eq!(size_of::<Disturbance>(), 40);
-        assert_eq!(size_of::<PlantOutput>(), 144);
+        assert_eq!(size_of::<PlantOutput>(), 152);
         assert_eq!(offset_of!(PlantOutput, u_applied_pct), 112);
-        assert_eq!(offset_of!(PlantOutput, command_recv_ns), 128);
-        assert_eq!(offset_of!(PlantOutput, applied_controller), 136);
-        assert_eq!(offset_of!(PlantOutput, status), 140);
+        assert_eq!(offset_of!(PlantOutput, v_meas_mps), 128);
+        assert_eq!(offset_of!(PlantOutput, command_recv_ns), 136);
+        assert_eq!(offset_of!(PlantOutput, applied_controller), 144);
+        assert_eq!(offset_of!(PlantOutput, status), 148);
         assert_eq!(size_of::<Command>(), 64);
         assert_eq!(offset_of!(Command, input_recv_ns), 48);
         assert_eq!(offset_of!(Command, controller), 56);

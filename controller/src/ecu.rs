@@ -40,17 +40,26 @@ pub fn run(env: &EcuEnv, cfg: &ControllerEcuConfig) -> Result<(), EcuError> {
     let mut controller = Controller::new(&cfg.spec, cfg.ts_s).map_err(EcuError::Build)?;
     let mut link = ControllerLink::<Ipc>::open(&env.run, cfg.index, env.wait)?;
     link.ecu.ready(env.connect_timeout)?;
+    let mut own_last = 0.0;
     while let Some(input) = link.next_step()? {
         let step = input.plant.step;
+        // Velocity form: add to our own last output if ours was applied, else to what the plant
+        // had in effect (a standby tracks the loop and takes over without a bump).
+        let applied_ours = step > 0 && input.plant.applied_controller == cfg.index;
         let out = controller.step(&ControllerInput {
             step,
             t_s: step as f64 * cfg.ts_s,
             v_ref_mps: input.reference.v_ref_mps,
-            v_mps: input.plant.v_mps,
+            v_mps: input.plant.v_meas_mps,
             wind_mps: input.disturbance.wind_mps,
             slope_rad: input.disturbance.slope_rad,
-            u_prev_pct: input.plant.u_applied_pct,
+            u_prev_pct: if applied_ours {
+                own_last
+            } else {
+                input.plant.u_applied_pct
+            },
         });
+        own_last = out.u_pct;
         let cmd = Command {
             u_pct: out.u_pct,
             kp: out.kp,

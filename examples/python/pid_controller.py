@@ -38,7 +38,7 @@ PlantOutput = wire("PlantOutput", HEADER + [
     (n, f64) for n in (
         "t_s", "v_mps", "a_mps2", "wheel_speed_radps", "x_m", "soc", "battery_current_a",
         "battery_voltage_v", "motor_torque_nm", "brake_torque_nm", "throttle_pct", "brake_pct",
-        "u_applied_pct", "battery_energy_j")
+        "u_applied_pct", "battery_energy_j", "v_meas_mps")
 ] + [("command_recv_ns", u64), ("applied_controller", u32), ("status", u32)])
 Command = wire("Command", HEADER + [("u_pct", f64), ("kp", f64), ("ki", f64), ("kd", f64),
                                     ("input_recv_ns", u64), ("controller", u32), ("status", u32)])
@@ -143,7 +143,7 @@ def main():
     ecu.beat(READY)
     try:
         ecu.wait(lambda: True if ecu.poll_control() else None)
-        e1 = e2 = 0.0
+        e1 = e2 = last_u = 0.0
         while True:
             def inputs():
                 ecu.poll_control()
@@ -155,10 +155,13 @@ def main():
             r = ecu.wait(lambda: take(ecu.reference, Reference))
             if r.step != y.step:
                 sys.exit(f"error: python controller: reference step {r.step} != plant step {y.step}")
-            e = r.v_ref_mps - y.v_mps
-            u = y.u_applied_pct + (alpha * e + beta * e1 + gamma * e2)
+            e = r.v_ref_mps - y.v_meas_mps
+            # Base command: our own last output if we were the applied controller, else what
+            # the plant had in effect (bumpless takeover from standby).
+            base = last_u if y.step > 0 and y.applied_controller == index else y.u_applied_pct
+            u = base + (alpha * e + beta * e1 + gamma * e2)
             u = 0.0 if u != u else max(-100.0, min(100.0, u))
-            e2, e1 = e1, e
+            e2, e1, last_u = e1, e, u
             ecu.step = y.step
             ecu.command.send_copy(Command(step=y.step, sent_ns=time.monotonic_ns(), u_pct=u, kp=kp, ki=ki,
                                           kd=kd, input_recv_ns=recv_ns, controller=index))

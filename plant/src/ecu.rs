@@ -2,6 +2,7 @@
 //! nothing else. The protocol (who waits for whom) is `bus::lockstep`.
 
 use crate::{PlantConfig, PlantError, PlantInput, VehicleOutput};
+use bus::link::{drive_sample, DelayLine, LinkFault};
 use bus::lockstep::{PlantLink, Schedule};
 use bus::process::EcuEnv;
 use bus::{plant_status, BusError, Ipc, PlantOutput, NO_CONTROLLER};
@@ -19,6 +20,13 @@ pub struct PlantEcuConfig {
     /// Active controller at step 0 and scheduled swaps (step, controller).
     pub active: usize,
     pub swaps: Vec<(u64, usize)>,
+    /// Time base in integer ns: sample, substep, substeps per sample.
+    pub ts_ns: u64,
+    pub substep_ns: u64,
+    pub substeps: u64,
+    /// Simulated link faults, applied here exactly as the in-process loop applies them.
+    pub controller_to_plant: LinkFault,
+    pub plant_to_controller: LinkFault,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -39,8 +47,15 @@ impl From<BusError> for EcuError {
     }
 }
 
-/// y(k) on the wire, with the command applied over [t_{k-1}, t_k).
-fn to_wire(step: u64, y: &VehicleOutput, applied: (f64, u32, u64), status: u32) -> PlantOutput {
+/// y(k) on the wire, with the command in effect at t_k, who sent it and when it arrived, and the
+/// measurement the controllers see.
+fn to_wire(
+    step: u64,
+    y: &VehicleOutput,
+    v_meas_mps: f64,
+    applied: (f64, u32, u64),
+    status: u32,
+) -> PlantOutput {
     PlantOutput {
         step,
         sent_ns: 0,
@@ -58,6 +73,7 @@ fn to_wire(step: u64, y: &VehicleOutput, applied: (f64, u32, u64), status: u32) 
         brake_pct: y.brake_pct,
         u_applied_pct: applied.0,
         battery_energy_j: y.battery_energy_j,
+        v_meas_mps,
         command_recv_ns: applied.2,
         applied_controller: applied.1,
         status,
@@ -70,11 +86,24 @@ pub fn run(env: &EcuEnv, cfg: &PlantEcuConfig) -> Result<(), EcuError> {
     let mut schedule = Schedule::new(cfg.active, cfg.swaps.clone());
     let mut link = PlantLink::<Ipc>::open(&env.run, cfg.controllers, env.wait)?;
     link.ecu.ready(env.connect_timeout)?;
-    let mut applied = (0.0, NO_CONTROLLER, 0);
+    let mut to_plant = DelayLine::new(&cfg.controller_to_plant, 0.0_f64);
+    let mut to_controller = DelayLine::new(&cfg.plant_to_controller, vehicle.output());
+    // Command in effect at the plant at the start of the sample, its sender and arrival time.
+    let (mut applied_pct, mut sender, mut recv_ns) = (0.0, NO_CONTROLLER, 0);
     for step in 0..=cfg.steps {
         let last = step == cfg.steps;
         let status = if last { plant_status::FINAL } else { 0 };
-        link.publish(to_wire(step, &vehicle.output(), applied, status))?;
+        let t_ns = step * cfg.ts_ns;
+        let y = vehicle.output();
+        to_controller.send(step, t_ns, y);
+        let (_, seen) = to_controller.poll(t_ns);
+        link.publish(to_wire(
+            step,
+            &y,
+            seen.v_mps,
+            (applied_pct, sender, recv_ns),
+            status,
+        ))?;
         if last {
             break;
         }
@@ -83,15 +112,25 @@ pub fn run(env: &EcuEnv, cfg: &PlantEcuConfig) -> Result<(), EcuError> {
         }
         let active = schedule.active_at(step);
         let input = link.inputs(step, active)?;
-        let u = PlantInput {
-            u_pct: input.command.u_pct,
-            wind_mps: input.disturbance.wind_mps,
-            slope_rad: input.disturbance.slope_rad,
-        };
-        vehicle
-            .step(&u, cfg.ts_s)
-            .map_err(|source| EcuError::Step { step, source })?;
-        applied = (u.u_pct, active as u32, input.command_recv_ns);
+        let d = input.disturbance;
+        to_plant.send(step, t_ns, input.command.u_pct);
+        drive_sample(
+            &mut to_plant,
+            t_ns,
+            cfg.substeps,
+            cfg.substep_ns,
+            |u_pct, n| {
+                applied_pct = u_pct;
+                let u = PlantInput {
+                    u_pct,
+                    wind_mps: d.wind_mps,
+                    slope_rad: d.slope_rad,
+                };
+                vehicle.step(&u, n as f64 * cfg.plant.substep_s).map(|_| ())
+            },
+        )
+        .map_err(|source| EcuError::Step { step, source })?;
+        (sender, recv_ns) = (active as u32, input.command_recv_ns);
     }
     link.ecu.linger()?;
     Ok(())

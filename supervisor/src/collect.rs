@@ -34,11 +34,13 @@ pub struct Collector {
     first_y_ns: Option<u64>,
     last_y_ns: u64,
     finished: bool,
+    check_applied: bool,
     pub latency: LinkLatencies,
 }
 
 impl Collector {
-    pub fn new(ts_s: f64, steps: u64, controllers: usize) -> Self {
+    /// `check_applied`: the plant must apply each command as sent (an ideal actuation link).
+    pub fn new(ts_s: f64, steps: u64, controllers: usize, check_applied: bool) -> Self {
         Self {
             ts_s,
             steps,
@@ -51,6 +53,7 @@ impl Collector {
             first_y_ns: None,
             last_y_ns: 0,
             finished: false,
+            check_applied,
             latency: LinkLatencies::default(),
         }
     }
@@ -127,7 +130,7 @@ impl Collector {
                     ),
                 ));
             }
-            if y_next.u_applied_pct.to_bits() != cmd.u_pct.to_bits() {
+            if self.check_applied && y_next.u_applied_pct.to_bits() != cmd.u_pct.to_bits() {
                 return Err(self.protocol(
                     k,
                     format!(
@@ -246,7 +249,7 @@ mod tests {
 
     #[test]
     fn rows_follow_the_applied_controller_and_latencies_use_the_stamps() {
-        let mut c = Collector::new(0.01, 2, 2);
+        let mut c = Collector::new(0.01, 2, 2, true);
         for k in 0..2 {
             c.push_reference(Reference {
                 step: k,
@@ -300,7 +303,7 @@ mod tests {
 
     #[test]
     fn a_command_the_plant_did_not_apply_is_a_protocol_error() {
-        let mut c = Collector::new(0.01, 1, 1);
+        let mut c = Collector::new(0.01, 1, 1, true);
         c.push_reference(Reference::default());
         c.push_disturbance(Disturbance::default());
         c.push_command(Command {

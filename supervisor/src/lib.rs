@@ -6,8 +6,11 @@ pub mod collect;
 pub mod launch;
 pub mod network;
 pub mod record;
+pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod stress;
+pub mod sweep;
 pub mod timing;
 pub mod watch;
 

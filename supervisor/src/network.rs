@@ -99,6 +99,7 @@ fn plan(
     }
     let builtin = |role: &str| (opts.exe.clone(), vec!["ecu".to_string(), role.to_string()]);
     let mut out = Vec::new();
+    let (ts_ns, substep_ns, substeps) = sc.time_base_ns();
     let plant = plant::ecu::PlantEcuConfig {
         ts_s: sc.ts_s,
         steps: sc.steps,
@@ -106,6 +107,11 @@ fn plan(
         controllers: n,
         active: sc.active,
         swaps: sc.swaps.iter().map(|s| (s.step, s.to)).collect(),
+        ts_ns,
+        substep_ns,
+        substeps,
+        controller_to_plant: sc.links.controller_to_plant,
+        plant_to_controller: sc.links.plant_to_controller,
     };
     let (program, args) = builtin("plant");
     out.push((
@@ -260,7 +266,8 @@ pub fn run(
         }
     }
     let mut watch = Watch::new(&opts.run_id, procs, started);
-    let mut col = Collector::new(sc.ts_s, sc.steps, sc.controllers.len());
+    let ideal = sc.links.controller_to_plant.is_ideal();
+    let mut col = Collector::new(sc.ts_s, sc.steps, sc.controllers.len(), ideal);
     let result = supervise(sc, opts, rec, &mut ports, &mut watch, &mut col, started);
     shutdown(&ports, &mut watch.procs);
     drop(ports);
