@@ -221,31 +221,32 @@ impl<S: Service> Ecu<S> {
             ..
         } = self;
         let (role, step, parent) = (*role, *step, *parent);
-        inbox.wait_for(
-            || {
-                poll_control(control, swaps)?;
-                poll()
-            },
-            HEARTBEAT_PERIOD,
-            || {
-                // SAFETY: getppid has no preconditions.
-                if unsafe { libc::getppid() } != parent {
-                    request_termination();
-                    return Err(BusError::Terminated);
-                }
-                if last_beat.elapsed() >= HEARTBEAT_PERIOD {
-                    *last_beat = Instant::now();
-                    beat(heartbeat, role, step, ecu_state::RUNNING)?;
-                }
-                Ok(())
-            },
-        )
+        // Run control is read when a wake-up brings no data (a STOP or START wakes us with
+        // nothing else) and every 64 steps in `progress`, not on the per-step fast path.
+        inbox.wait_for(&mut poll, HEARTBEAT_PERIOD, || {
+            poll_control(control, swaps)?;
+            // SAFETY: getppid has no preconditions.
+            if unsafe { libc::getppid() } != parent {
+                request_termination();
+                return Err(BusError::Terminated);
+            }
+            if last_beat.elapsed() >= HEARTBEAT_PERIOD {
+                *last_beat = Instant::now();
+                beat(heartbeat, role, step, ecu_state::RUNNING)?;
+            }
+            Ok(())
+        })
     }
 
-    /// Records progress; sends a heartbeat when one is due (cheap to call every step).
+    /// Records progress; every 64 steps reads run control (so a SWAP must name a step at least
+    /// 64 steps ahead) and sends a heartbeat when one is due. Cheap to call every step.
     pub fn progress(&mut self, step: u64) -> Result<()> {
         self.step = step;
-        if step & 255 == 0 && self.last_beat.elapsed() >= HEARTBEAT_PERIOD {
+        if step & 63 != 0 {
+            return Ok(());
+        }
+        poll_control(&mut self.control, &mut self.swaps)?;
+        if self.last_beat.elapsed() >= HEARTBEAT_PERIOD {
             self.last_beat = Instant::now();
             beat(&self.heartbeat, self.role, step, ecu_state::RUNNING)?;
         }
