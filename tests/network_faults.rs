@@ -48,6 +48,7 @@ fn kill_ecu_mid_run(role: &str, label: &str) {
     kill9(pids[0]);
     let o = child.wait_with_output().unwrap();
     let took = killed_at.elapsed();
+    eprintln!("{role} killed: the supervisor reported and exited after {took:?}");
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
         took < Duration::from_secs(1),
