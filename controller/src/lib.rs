@@ -5,9 +5,18 @@
 //! controller fed the same inputs therefore takes over without a bump, and saturation never
 //! winds up an integrator.
 
+pub mod baseline;
+pub mod ga;
+pub mod ga_pid;
+pub mod gain_table;
 pub mod metrics;
+pub mod nn_pid;
 pub mod pid;
 
+pub use baseline::{BaselineSpec, Fopdt};
+pub use ga_pid::{GaPid, GaPidSpec};
+pub use gain_table::{GainTable, Interpolation};
+pub use nn_pid::{NnPid, NnPidSpec};
 pub use pid::{Pid, PidGains};
 
 use serde::{Deserialize, Serialize};
@@ -44,6 +53,12 @@ pub enum ControllerError {
         value: String,
         expected: &'static str,
     },
+    #[error("controller parameter `{field}` = \"{path}\": {message}")]
+    File {
+        field: String,
+        path: String,
+        message: String,
+    },
 }
 
 /// A controller as configured in a scenario (`[controllers.NAME]`), tagged by `kind`.
@@ -52,32 +67,182 @@ pub enum ControllerError {
 pub enum ControllerSpec {
     /// Fixed-gain discrete PID (eq 9).
     Pid(PidGains),
+    /// PID with GA-optimal gains, fixed (Sc1, Sc2) or scheduled from a gain table (Sc3).
+    GaPid(GaPidSpec),
+    /// PID whose gains an online-learning MLP sets every sample (eq 13 to eq 19).
+    NnPid(NnPidSpec),
+    /// PI tuned by the SIMC rule from an identified FOPDT model of the plant.
+    Baseline(BaselineSpec),
+}
+
+/// The shipped GA and identification results the presets below are built from (compiled in, so
+/// `run --controller ga-pid` works from any directory; cargo rebuilds when they change).
+const SHIPPED_SC1: &str = include_str!("../../scenarios/gains/sc1.json");
+const SHIPPED_SC2: &str = include_str!("../../scenarios/gains/sc2.json");
+const SHIPPED_TABLE: &str = include_str!("../../scenarios/gain-table.json");
+const SHIPPED_FOPDT: &str = include_str!("../../scenarios/gains/fopdt.json");
+
+/// The part of a `tune` result file a GA-PID reads.
+#[derive(Deserialize)]
+struct GainsFile {
+    kp: f64,
+    ki: f64,
+    kd: f64,
+}
+
+/// The part of a `tune-table` result file a GA-PID reads.
+#[derive(Deserialize)]
+struct TableFile {
+    table: GainTable,
+}
+
+/// The part of an `identify` result file the baseline reads.
+#[derive(Deserialize)]
+struct FopdtFile {
+    fit: Fopdt,
+}
+
+fn parse_gains(text: &str) -> Result<PidGains, String> {
+    let f: GainsFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    Ok(PidGains {
+        kp: f.kp,
+        ki: f.ki,
+        kd: f.kd,
+    })
+}
+
+fn parse_table(text: &str) -> Result<GainTable, String> {
+    serde_json::from_str::<TableFile>(text)
+        .map(|f| f.table)
+        .map_err(|e| e.to_string())
+}
+
+fn parse_fopdt(text: &str) -> Result<Fopdt, String> {
+    serde_json::from_str::<FopdtFile>(text)
+        .map(|f| f.fit)
+        .map_err(|e| e.to_string())
+}
+
+/// Default NN-PID of `run --controller nn-pid`: the paper's best setting h = 10, lr = 0.01.
+pub fn default_nn_pid() -> NnPidSpec {
+    NnPidSpec {
+        hidden: 10,
+        learning_rate: 0.01,
+        seed: 1,
+        init_weight: 0.5,
+        initial: PidGains {
+            kp: 30.0,
+            ki: 3.0,
+            kd: 0.5,
+        },
+        gain_range: PidGains {
+            kp: 100.0,
+            ki: 20.0,
+            kd: 5.0,
+        },
+    }
 }
 
 impl ControllerSpec {
-    /// Kinds `run --controller KIND` accepts.
-    pub const KINDS: &'static [&'static str] = &["pid"];
+    /// Names `run --controller NAME` accepts: the kinds, and presets of the shipped results
+    /// (`ga-pid` = `ga-pid-sc2`).
+    pub const KINDS: &'static [&'static str] = &[
+        "pid",
+        "ga-pid",
+        "ga-pid-sc1",
+        "ga-pid-sc2",
+        "ga-pid-sc3",
+        "nn-pid",
+        "baseline",
+    ];
 
     /// The controller of `kind` with its documented defaults.
     pub fn default_of_kind(kind: &str) -> Option<Self> {
+        let fixed = |text: &str, path: &str| {
+            parse_gains(text).ok().map(|g| {
+                ControllerSpec::GaPid(GaPidSpec {
+                    gains: Some(format!("(built in) scenarios/{path}")),
+                    fixed: Some(g),
+                    ..Default::default()
+                })
+            })
+        };
         match kind {
             "pid" => Some(ControllerSpec::Pid(PidGains {
                 kp: 20.0,
                 ki: 2.0,
                 kd: 0.0,
             })),
+            "ga-pid" | "ga-pid-sc2" => fixed(SHIPPED_SC2, "gains/sc2.json"),
+            "ga-pid-sc1" => fixed(SHIPPED_SC1, "gains/sc1.json"),
+            "ga-pid-sc3" => parse_table(SHIPPED_TABLE).ok().map(|t| {
+                ControllerSpec::GaPid(GaPidSpec {
+                    table: Some("(built in) scenarios/gain-table.json".into()),
+                    table_data: Some(t),
+                    ..Default::default()
+                })
+            }),
+            "nn-pid" => Some(ControllerSpec::NnPid(default_nn_pid())),
+            "baseline" => parse_fopdt(SHIPPED_FOPDT).ok().map(|fit| {
+                ControllerSpec::Baseline(BaselineSpec {
+                    model: Some("(built in) scenarios/gains/fopdt.json".into()),
+                    fit: Some(fit),
+                    tau_c_s: None,
+                })
+            }),
             _ => None,
         }
     }
 
-    /// Makes file paths in the spec absolute, relative to the scenario's directory.
-    pub fn resolve_paths(&mut self, _base: &std::path::Path) {}
+    /// Makes file paths in the spec absolute, relative to the scenario's directory `base`, and
+    /// inlines the data they hold, so the spec is self-contained (it is sent to controller ECUs
+    /// as JSON; they do no file I/O). This is the crate's only I/O, called by the supervisor
+    /// when it loads a scenario. Data already inline is kept.
+    pub fn resolve_paths(&mut self, base: &std::path::Path) -> Result<(), ControllerError> {
+        fn load<T>(
+            field: &str,
+            path: &mut String,
+            base: &std::path::Path,
+            parse: fn(&str) -> Result<T, String>,
+        ) -> Result<T, ControllerError> {
+            let full = base.join(&*path);
+            let full = std::path::absolute(&full).unwrap_or(full);
+            *path = full.display().to_string();
+            let err = |message: String| ControllerError::File {
+                field: field.to_string(),
+                path: path.clone(),
+                message,
+            };
+            let text =
+                std::fs::read_to_string(&full).map_err(|e| err(format!("cannot read: {e}")))?;
+            parse(&text).map_err(|e| err(format!("not a valid {field} file: {e}")))
+        }
+        match self {
+            ControllerSpec::Pid(_) | ControllerSpec::NnPid(_) => {}
+            ControllerSpec::GaPid(s) => {
+                if let (Some(p), None) = (s.gains.as_mut(), &s.fixed) {
+                    s.fixed = Some(load("gains", p, base, parse_gains)?);
+                }
+                if let (Some(p), None) = (s.table.as_mut(), &s.table_data) {
+                    s.table_data = Some(load("table", p, base, parse_table)?);
+                }
+            }
+            ControllerSpec::Baseline(s) => {
+                if let (Some(p), None) = (s.model.as_mut(), &s.fit) {
+                    s.fit = Some(load("model", p, base, parse_fopdt)?);
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A runnable controller (static dispatch: the GA clones thousands of them).
 #[derive(Debug, Clone)]
 pub enum Controller {
     Pid(Pid),
+    GaPid(GaPid),
+    NnPid(Box<NnPid>),
 }
 
 impl Controller {
@@ -85,12 +250,17 @@ impl Controller {
     pub fn new(spec: &ControllerSpec, ts_s: f64) -> Result<Self, ControllerError> {
         Ok(match spec {
             ControllerSpec::Pid(g) => Controller::Pid(Pid::new(*g, ts_s)?),
+            ControllerSpec::GaPid(s) => Controller::GaPid(GaPid::new(s, ts_s)?),
+            ControllerSpec::NnPid(s) => Controller::NnPid(Box::new(NnPid::new(s, ts_s)?)),
+            ControllerSpec::Baseline(s) => Controller::Pid(Pid::new(s.gains()?, ts_s)?),
         })
     }
 
     pub fn step(&mut self, input: &ControllerInput) -> ControllerOutput {
         match self {
             Controller::Pid(c) => c.step(input),
+            Controller::GaPid(c) => c.step(input),
+            Controller::NnPid(c) => c.step(input),
         }
     }
 }
@@ -101,5 +271,72 @@ pub fn clamp_command(u_pct: f64) -> f64 {
         0.0
     } else {
         u_pct.clamp(-100.0, 100.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_kind_has_a_working_default_that_survives_json() {
+        for kind in ControllerSpec::KINDS {
+            let spec = ControllerSpec::default_of_kind(kind)
+                .unwrap_or_else(|| panic!("no default for {kind}"));
+            let mut c = Controller::new(&spec, 0.01).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            let out = c.step(&ControllerInput {
+                v_ref_mps: 10.0,
+                ..Default::default()
+            });
+            assert!(out.u_pct > 0.0, "{kind}: {out:?}");
+            // The spec an ECU receives is JSON; it must round-trip and stay self-contained.
+            let json = serde_json::to_string(&spec).unwrap();
+            let back: ControllerSpec = serde_json::from_str(&json).unwrap();
+            assert_eq!(back, spec, "{kind}");
+        }
+        assert!(ControllerSpec::default_of_kind("nope").is_none());
+    }
+
+    #[test]
+    fn resolve_paths_inlines_files_and_names_missing_ones() {
+        let dir = std::env::temp_dir().join(format!("ctrl-resolve-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("gains")).unwrap();
+        std::fs::write(
+            dir.join("gains/x.json"),
+            r#"{"kp": 1.5, "ki": 0.25, "kd": 0.0, "mse": 3}"#,
+        )
+        .unwrap();
+        let mut spec = ControllerSpec::GaPid(GaPidSpec {
+            gains: Some("gains/x.json".into()),
+            ..Default::default()
+        });
+        spec.resolve_paths(&dir).unwrap();
+        let ControllerSpec::GaPid(s) = &spec else {
+            unreachable!()
+        };
+        assert_eq!(
+            s.fixed,
+            Some(PidGains {
+                kp: 1.5,
+                ki: 0.25,
+                kd: 0.0
+            })
+        );
+        assert!(std::path::Path::new(s.gains.as_ref().unwrap()).is_absolute());
+        let mut missing = ControllerSpec::GaPid(GaPidSpec {
+            table: Some("nope.json".into()),
+            ..Default::default()
+        });
+        let e = missing.resolve_paths(&dir).unwrap_err().to_string();
+        assert!(e.contains("`table`") && e.contains("nope.json"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected() {
+        let e = serde_json::from_str::<ControllerSpec>(r#"{"kind":"nn-pid","hidden":4,"learning_rate":0.1,"initial":{"kp":1,"ki":0,"kd":0},"gain_range":{"kp":1,"ki":1,"kd":1},"lr":3}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("lr"), "{e}");
     }
 }

@@ -182,7 +182,7 @@ impl Scenario {
         let base = path.parent().unwrap_or(Path::new("."));
 
         let ts_s = raw.sample_time_s;
-        if !(ts_s.is_finite() && ts_s >= 1e-4 && ts_s <= 1.0) {
+        if !(ts_s.is_finite() && (1e-4..=1.0).contains(&ts_s)) {
             return Err(invalid(
                 "sample_time_s",
                 ts_s.to_string(),
@@ -334,7 +334,10 @@ impl Scenario {
                         file: file.clone(),
                         message: format!("[{key}] {}", e.to_string().trim_end()),
                     })?;
-            spec.resolve_paths(base);
+            spec.resolve_paths(base).map_err(|e| ScenarioError::Parse {
+                file: file.clone(),
+                message: format!("[{key}] {e}"),
+            })?;
             controller::Controller::new(&spec, ts_s).map_err(|e| ScenarioError::Parse {
                 file: file.clone(),
                 message: format!("[{key}] {e}"),
