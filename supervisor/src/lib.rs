@@ -2,7 +2,9 @@
 //! binary) the CLI users run.
 
 pub mod record;
+pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 
 pub use scenario::Scenario;
