@@ -53,12 +53,9 @@ pub enum ControllerError {
         value: String,
         expected: &'static str,
     },
-    #[error("controller parameter `{field}` = \"{path}\": {message}")]
-    File {
-        field: String,
-        path: String,
-        message: String,
-    },
+    /// `message` starts with the file's path.
+    #[error("controller parameter `{field}` = {message}")]
+    File { field: String, message: String },
 }
 
 /// A controller as configured in a scenario (`[controllers.NAME]`), tagged by `kind`.
@@ -210,8 +207,7 @@ impl ControllerSpec {
             *path = full.display().to_string();
             let err = |message: String| ControllerError::File {
                 field: field.to_string(),
-                path: path.clone(),
-                message,
+                message: format!("\"{path}\": {message}"),
             };
             let text =
                 std::fs::read_to_string(&full).map_err(|e| err(format!("cannot read: {e}")))?;

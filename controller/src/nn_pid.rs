@@ -19,9 +19,10 @@
 //! Ki = range_i o_2, Kd = range_d o_3. The control law is the velocity-form PID of eq 9 with these
 //! gains, added to the command actually applied (anti-windup, bumpless standby).
 //!
-//! **Learning** (eq 15 to eq 19), every sample, after u(k) is computed: E(k) = e(k)^2 / 2,
-//! dE/du = -e(k) sign((y(k) - y(k-1)) (u(k) - u(k-1))), du/do_j from eq 16 (times the gain
-//! range), the ReLU derivative (1 for Z >= 0, which eq 15 leaves implicit), back-propagated to the
+//! **Learning** (eq 15 to eq 19), every sample, after u(k) is computed: E(k) = e_n(k)^2 / 2 with
+//! e_n = e / 5 m/s and the command in per unit (u / 100 %), so the learning rate is
+//! dimensionless ([`de_du`]); dE/du = -e_n(k) sign((y(k) - y(k-1)) (u(k) - u(k-1))) / (5 * 100),
+//! du/do_j from eq 16 (times the gain range), the ReLU derivative (1 for Z >= 0, which eq 15 leaves implicit), back-propagated to the
 //! hidden layer through the sigmoid derivative (eq 17, eq 18), then plain gradient descent with
 //! learning rate lr (eq 19).
 //!
@@ -174,6 +175,14 @@ impl Mlp {
     }
 }
 
+/// dE/du of the normalised loss E = (e / E_N)^2 / 2 with the command in per unit (u / 100 %):
+/// -e / E_N^2 * sign(dy/du) / 100 (eq 16's first three factors). Normalising makes the learning
+/// rate dimensionless, so the paper's lr values (0.01 to 0.8) adapt the gains over seconds,
+/// not within a few samples.
+pub fn de_du(e: f64, jac: f64) -> f64 {
+    -e / (INPUT_SCALE[0] * INPUT_SCALE[0]) * jac / 100.0
+}
+
 /// du(k)/dK of the velocity-form PID (eq 16 without the gain range): for Kp, Ki, Kd.
 pub fn du_dgains(ts_s: f64, e: f64, e1: f64, e2: f64) -> SVector<f64, 3> {
     SVector::<f64, 3>::new(e - e1, ts_s / 2.0 * (e + e1), (e - 2.0 * e1 + e2) / ts_s)
@@ -293,10 +302,11 @@ impl NnPid {
         }
     }
 
-    /// dE/do_j = dE/de de/dy dy/du du/dK_j dK_j/do_j = -e(k) jac du/dK_j range_j (eq 15, 16).
+    /// dE/do_j = dE/de de/dy dy/du du/dK_j dK_j/do_j (eq 15, 16) with the normalised loss and
+    /// command: = de_du(e, jac) du/dK_j range_j.
     fn de_do(&self, e: f64, jac: f64) -> SVector<f64, 3> {
         let dk = du_dgains(self.ts_s, e, self.e1, self.e2);
-        dk.component_mul(&self.range) * (-e * jac)
+        dk.component_mul(&self.range) * de_du(e, jac)
     }
 }
 
@@ -356,7 +366,7 @@ mod tests {
         let loss = |net: &Mlp| {
             let o = net.forward(&x).o;
             let g = c.gains_of(&o);
-            -e * jac * (u_prev + pid_increment(g, c.ts_s, e, c.e1, c.e2))
+            de_du(e, jac) * (u_prev + pid_increment(g, c.ts_s, e, c.e1, c.e2))
         };
         let eps = 1e-6;
         let check = |analytic: &DMatrix<f64>, which: usize| {

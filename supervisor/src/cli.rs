@@ -25,6 +25,14 @@ enum Command {
     Run(RunArgs),
     /// Control quality against injected controller-to-plant delay, per controller.
     SweepDelay(SweepArgs),
+    /// GA-tune a PID on a scenario (fitness = 1 / MSE of the closed loop) and write the gains.
+    Tune(supervisor::tune_cmd::TuneArgs),
+    /// GA-tune the Sc3 gain table over (v_ref, slope, wind) operating points.
+    TuneTable(supervisor::tune_cmd::TuneTableArgs),
+    /// Fit a FOPDT model to an open-loop pedal step of the plant (for the SIMC baseline).
+    Identify(supervisor::tune_cmd::IdentifyArgs),
+    /// Run the paper's section IV: Table 3 (table3.md, table3.json) and its figures.
+    PaperTable(supervisor::tune_cmd::PaperArgs),
     /// Benchmarks that print a table; the last line is machine-readable.
     Bench {
         /// What to measure.
@@ -74,6 +82,8 @@ struct SweepArgs {
 enum BenchTarget {
     /// Plant substeps per second and the in-process WLTC time.
     Plant,
+    /// `tune` on Sc1 and the whole `tune-table`, default settings.
+    Tune,
 }
 
 pub fn main() -> ExitCode {
@@ -88,8 +98,13 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::SweepDelay(args) => sweep_delay(args),
+        Command::Tune(args) => supervisor::tune_cmd::tune_main(&args).map(|_| ()),
+        Command::TuneTable(args) => supervisor::tune_cmd::tune_table_main(&args).map(|_| ()),
+        Command::Identify(args) => supervisor::tune_cmd::identify_main(&args),
+        Command::PaperTable(args) => supervisor::tune_cmd::paper_main(&args),
         Command::Bench { what } => match what {
             BenchTarget::Plant => bench_plant(),
+            BenchTarget::Tune => supervisor::tune_cmd::bench_tune(),
         },
     };
     match result {

@@ -1,10 +1,13 @@
 //! The supervisor: scenario files, the in-process closed loop, the recorder, and (in the
 //! binary) the CLI users run.
 
+pub mod paper;
 pub mod record;
 pub mod report;
 pub mod scenario;
 pub mod sim;
 pub mod sweep;
+pub mod tune;
+pub mod tune_cmd;
 
 pub use scenario::Scenario;
