@@ -137,6 +137,7 @@ pub fn default_nn_pid() -> NnPidSpec {
             ki: 20.0,
             kd: 5.0,
         },
+        jacobian: nn_pid::Jacobian::Sign,
     }
 }
 

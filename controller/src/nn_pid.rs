@@ -37,6 +37,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+/// Slope used for the ReLU's derivative below zero during back-propagation (the output itself
+/// is a plain ReLU, so gains are never negative). With a zero slope a gain pushed to 0 would
+/// stay there forever (a "dead" unit: no gradient flows through it); the small slope lets
+/// learning raise it again when the error asks for it.
+pub const RELU_LEAK: f64 = 0.01;
+
 /// Number of network inputs (without the bias).
 pub const INPUTS: usize = 4;
 /// Input normalisations of the table above: e, de/dt, d2e/dt2, u.
@@ -60,6 +66,21 @@ pub struct NnPidSpec {
     pub initial: PidGains,
     /// Gain at output o_j = 1 for Kp, Ki, Kd.
     pub gain_range: PidGains,
+    /// How dy/du is approximated.
+    #[serde(default)]
+    pub jacobian: Jacobian,
+}
+
+/// The plant-Jacobian approximation dy/du of eq 16.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Jacobian {
+    /// The paper's sign((y(k) - y(k-1)) (u(k) - u(k-1))) (default).
+    #[default]
+    Sign,
+    /// +1: the sign of the plant's static gain (more pedal, more speed), known from physics
+    /// and from the identification of the baseline; no sample-to-sample sign noise.
+    Positive,
 }
 
 fn default_init_weight() -> f64 {
@@ -155,8 +176,14 @@ impl Mlp {
     /// eq 15 to eq 18: gradients of E with respect to w^h and w^i, given dE/do_j (which carries
     /// the plant-Jacobian sign and du/do_j of eq 16).
     pub fn gradients(&self, f: &Forward, de_do: &SVector<f64, 3>) -> (DMatrix<f64>, DMatrix<f64>) {
-        // dE/dZ_j = dE/do_j * ReLU'(Z_j), with ReLU'(Z) = 1 for Z >= 0.
-        let delta_out = DVector::from_fn(3, |j, _| if f.z[j] >= 0.0 { de_do[j] } else { 0.0 });
+        // dE/dZ_j = dE/do_j * ReLU'(Z_j), with ReLU'(Z) = 1 for Z >= 0 and RELU_LEAK below.
+        let delta_out = DVector::from_fn(3, |j, _| {
+            if f.z[j] >= 0.0 {
+                de_do[j]
+            } else {
+                RELU_LEAK * de_do[j]
+            }
+        });
         // eq 15: dE/dw^h_ij = dE/dZ_j h_i.
         let g_out = &delta_out * f.h.transpose();
         // eq 18: dE/dh_i = sum_l dE/dZ_l w^h_il (hidden units only, not the bias unit),
@@ -275,13 +302,18 @@ impl NnPid {
         // Online learning (eq 15 to eq 19). The plant Jacobian sign uses the command change
         // this sample, u(k) - u(k-1), with u(k-1) the command actually applied.
         let dy = self.y1.map_or(0.0, |y1| input.v_mps - y1);
-        let p = dy * (u - input.u_prev_pct);
-        let jac = if p > 0.0 {
-            1.0
-        } else if p < 0.0 {
-            -1.0
-        } else {
-            0.0
+        let jac = match self.spec.jacobian {
+            Jacobian::Sign => {
+                let p = dy * (u - input.u_prev_pct);
+                if p > 0.0 {
+                    1.0
+                } else if p < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }
+            Jacobian::Positive => 1.0,
         };
         if jac != 0.0 && self.spec.learning_rate > 0.0 {
             let de_do = self.de_do(e, jac);
@@ -330,6 +362,7 @@ mod tests {
                 ki: 20.0,
                 kd: 5.0,
             },
+            jacobian: Jacobian::Sign,
         }
     }
 

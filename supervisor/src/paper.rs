@@ -18,6 +18,7 @@ use crate::report::{write_svg, Panel, RunSeries, Series};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::{self, SimError};
 use crate::tune::with_controller;
+use controller::nn_pid::Jacobian;
 use controller::{default_nn_pid, BaselineSpec, ControllerSpec, GaPidSpec, NnPidSpec};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -107,15 +108,27 @@ ki = 2.0
 kd = 0.0
 "#;
 
+/// The (lr, h) settings of the paper's Table 3.
+pub const NN_SETTINGS: [(f64, usize); 6] = [
+    (0.01, 4),
+    (0.1, 4),
+    (0.8, 4),
+    (0.01, 10),
+    (0.8, 15),
+    (0.8, 20),
+];
+
 /// The methods of Table 3 with the paper's numbers; files are read from `dir`.
 pub fn methods(dir: &Path) -> Result<Vec<(String, ControllerSpec, Option<PaperRow>)>, PaperError> {
-    let nn = |lr: f64, h: usize| {
+    let nn_with = |lr: f64, h: usize, jacobian: Jacobian| {
         ControllerSpec::NnPid(NnPidSpec {
             hidden: h,
             learning_rate: lr,
+            jacobian,
             ..default_nn_pid()
         })
     };
+    let nn = |lr, h| nn_with(lr, h, Jacobian::Sign);
     let mut m = vec![
         (
             "NN-PID (lr=0.01, h=4)".to_string(),
@@ -171,16 +184,25 @@ pub fn methods(dir: &Path) -> Result<Vec<(String, ControllerSpec, Option<PaperRo
             }),
             paper(7.534, 0.449, 0.616, 1.52),
         ),
-        (
-            "Baseline (SIMC PI)".into(),
-            ControllerSpec::Baseline(BaselineSpec {
-                model: Some("gains/fopdt.json".into()),
-                fit: None,
-                tau_c_s: None,
-            }),
-            None,
-        ),
     ];
+    // The same six settings with the plant's known Jacobian sign (+1) instead of the paper's
+    // sample-to-sample sign estimate.
+    for (lr, h) in NN_SETTINGS {
+        m.push((
+            format!("NN-PID+ (lr={lr}, h={h})"),
+            nn_with(lr, h, Jacobian::Positive),
+            None,
+        ));
+    }
+    m.extend([(
+        "Baseline (SIMC PI)".to_string(),
+        ControllerSpec::Baseline(BaselineSpec {
+            model: Some("gains/fopdt.json".into()),
+            fit: None,
+            tau_c_s: None,
+        }),
+        None,
+    )]);
     for (name, spec, _) in &mut m {
         spec.resolve_paths(dir)
             .map_err(|source| PaperError::Controller {
