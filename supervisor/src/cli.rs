@@ -103,7 +103,7 @@ pub fn main() -> ExitCode {
         Command::Identify(args) => supervisor::tune_cmd::identify_main(&args),
         Command::PaperTable(args) => supervisor::tune_cmd::paper_main(&args),
         Command::Bench { what } => match what {
-            BenchTarget::Plant => bench_plant(),
+            BenchTarget::Plant => crate::bench_plant::run(),
             BenchTarget::Tune => supervisor::tune_cmd::bench_tune(),
         },
     };
@@ -185,6 +185,3 @@ fn sweep_delay(args: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn bench_plant() -> Result<()> {
-    anyhow::bail!("bench plant: not built yet")
-}

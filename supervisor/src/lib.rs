@@ -6,6 +6,7 @@ pub mod record;
 pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod stress;
 pub mod sweep;
 pub mod tune;
 pub mod tune_cmd;
