@@ -47,9 +47,9 @@ pub struct GaSettings {
 impl Default for GaSettings {
     fn default() -> Self {
         Self {
-            population: 20,
+            population: 24,
             generations: 20,
-            bounds: [[0.0, 200.0], [0.0, 50.0], [0.0, 10.0]],
+            bounds: [[0.0, 1000.0], [0.0, 500.0], [0.0, 100.0]],
             crossover_rate: 0.8,
             blend_alpha: 0.3,
             mutation_rate: 0.2,

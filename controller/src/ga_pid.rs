@@ -3,7 +3,7 @@
 //! gain table (Sc3), which is why this controller reads the disturbance signals.
 
 use crate::gain_table::{GainTable, Interpolation};
-use crate::pid::pid_increment;
+use crate::pid::PidMemory;
 use crate::{clamp_command, ControllerError, ControllerInput, ControllerOutput, PidGains};
 use serde::{Deserialize, Serialize};
 
@@ -40,8 +40,7 @@ enum Source {
 pub struct GaPid {
     source: Source,
     ts_s: f64,
-    e1: f64,
-    e2: f64,
+    mem: PidMemory,
 }
 
 impl GaPid {
@@ -77,8 +76,7 @@ impl GaPid {
         Ok(Self {
             source,
             ts_s,
-            e1: 0.0,
-            e2: 0.0,
+            mem: PidMemory::default(),
         })
     }
 
@@ -98,9 +96,8 @@ impl GaPid {
     pub fn step(&mut self, input: &ControllerInput) -> ControllerOutput {
         let g = self.gains(input);
         let e = input.v_ref_mps - input.v_mps;
-        let du = pid_increment(g, self.ts_s, e, self.e1, self.e2);
-        self.e2 = self.e1;
-        self.e1 = e;
+        let du = self.mem.increment(g, self.ts_s, e, input.v_mps);
+        self.mem.push(e, input.v_mps);
         ControllerOutput {
             u_pct: clamp_command(input.u_prev_pct + du),
             kp: g.kp,

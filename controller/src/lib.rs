@@ -120,7 +120,10 @@ fn parse_fopdt(text: &str) -> Result<Fopdt, String> {
         .map_err(|e| e.to_string())
 }
 
-/// Default NN-PID of `run --controller nn-pid`: the paper's best setting h = 10, lr = 0.01.
+/// Default NN-PID of `run --controller nn-pid`: the paper's best setting h = 10, lr = 0.01 with
+/// the paper's sign Jacobian. Initial gains Kp = 300, Ki = 150, Kd = 20 (the region the GA finds,
+/// rounded down: "optimised initial weights"), gain = floor + range * o with range = the
+/// initial gains and a floor of a tenth of them (see [`NnPidSpec::gain_min`]).
 pub fn default_nn_pid() -> NnPidSpec {
     NnPidSpec {
         hidden: 10,
@@ -128,16 +131,21 @@ pub fn default_nn_pid() -> NnPidSpec {
         seed: 1,
         init_weight: 0.5,
         initial: PidGains {
-            kp: 30.0,
-            ki: 3.0,
-            kd: 0.5,
+            kp: 300.0,
+            ki: 150.0,
+            kd: 20.0,
         },
         gain_range: PidGains {
-            kp: 100.0,
-            ki: 20.0,
-            kd: 5.0,
+            kp: 300.0,
+            ki: 150.0,
+            kd: 20.0,
         },
         jacobian: nn_pid::Jacobian::Sign,
+        gain_min: PidGains {
+            kp: 30.0,
+            ki: 15.0,
+            kd: 0.0,
+        },
     }
 }
 

@@ -15,8 +15,8 @@
 //! plus a constant bias input 1 (the `n+1`-th input of eq 13), and a bias unit in the hidden
 //! layer (the `n_h+1`-th of eq 13).
 //!
-//! **Outputs**: o_j = ReLU(Z_j) (eq 14), scaled to the gain ranges: Kp = range_p o_1,
-//! Ki = range_i o_2, Kd = range_d o_3. The control law is the velocity-form PID of eq 9 with these
+//! **Outputs**: o_j = ReLU(Z_j) (eq 14), scaled to the gain ranges: Kp = min_p + range_p o_1,
+//! Ki = min_i + range_i o_2, Kd = min_d + range_d o_3 (`gain_min`, default 0 as in the paper). The control law is the velocity-form PID of eq 9 with these
 //! gains, added to the command actually applied (anti-windup, bumpless standby).
 //!
 //! **Learning** (eq 15 to eq 19), every sample, after u(k) is computed: E(k) = e_n(k)^2 / 2 with
@@ -30,7 +30,7 @@
 //! `seed`; the output biases are then set so that at zero input the network outputs the initial
 //! gains `initial`, so a run starts from a known, stable PID and adapts from there.
 
-use crate::pid::pid_increment;
+use crate::pid::PidMemory;
 use crate::{clamp_command, ControllerError, ControllerInput, ControllerOutput, PidGains};
 use nalgebra::{DMatrix, DVector, SVector};
 use rand::{Rng, SeedableRng};
@@ -64,8 +64,13 @@ pub struct NnPidSpec {
     pub init_weight: f64,
     /// Gains at the start (the output biases are set to give them at zero input).
     pub initial: PidGains,
-    /// Gain at output o_j = 1 for Kp, Ki, Kd.
+    /// Gain added per unit of output o_j: K_j = gain_min_j + gain_range_j o_j.
     pub gain_range: PidGains,
+    /// Floor of the gains (the output at o_j = 0); default 0 (the paper's plain ReLU). A floor
+    /// on Ki keeps integral action: with Ki = 0 a velocity-form PID holds u constant under a
+    /// constant error, so u(k) - u(k-1) = 0, the sign Jacobian is 0 and learning stops for good.
+    #[serde(default)]
+    pub gain_min: PidGains,
     /// How dy/du is approximated.
     #[serde(default)]
     pub jacobian: Jacobian,
@@ -117,6 +122,20 @@ impl NnPidSpec {
         }
         self.initial.validate("initial.")?;
         self.gain_range.validate("gain_range.")?;
+        self.gain_min.validate("gain_min.")?;
+        for (name, lo, init) in [
+            ("kp", self.gain_min.kp, self.initial.kp),
+            ("ki", self.gain_min.ki, self.initial.ki),
+            ("kd", self.gain_min.kd, self.initial.kd),
+        ] {
+            if init < lo {
+                return Err(param(
+                    &format!("initial.{name}"),
+                    init.to_string(),
+                    "an initial gain >= gain_min",
+                ));
+            }
+        }
         for (name, r) in [
             ("kp", self.gain_range.kp),
             ("ki", self.gain_range.ki),
@@ -210,11 +229,6 @@ pub fn de_du(e: f64, jac: f64) -> f64 {
     -e / (INPUT_SCALE[0] * INPUT_SCALE[0]) * jac / 100.0
 }
 
-/// du(k)/dK of the velocity-form PID (eq 16 without the gain range): for Kp, Ki, Kd.
-pub fn du_dgains(ts_s: f64, e: f64, e1: f64, e2: f64) -> SVector<f64, 3> {
-    SVector::<f64, 3>::new(e - e1, ts_s / 2.0 * (e + e1), (e - 2.0 * e1 + e2) / ts_s)
-}
-
 /// The NN-PID controller.
 #[derive(Debug, Clone)]
 pub struct NnPid {
@@ -222,9 +236,7 @@ pub struct NnPid {
     ts_s: f64,
     net: Mlp,
     range: SVector<f64, 3>,
-    e1: f64,
-    e2: f64,
-    y1: Option<f64>,
+    mem: PidMemory,
 }
 
 impl NnPid {
@@ -241,7 +253,9 @@ impl NnPid {
             }
         };
         let w_in = DMatrix::from_fn(h, INPUTS + 1, |_, _| draw());
-        let mut w_out = DMatrix::from_fn(3, h + 1, |_, _| draw());
+        // Output weights scaled by 1/h: at the start the gains depend little on the inputs (they
+        // are the initial gains wherever the inputs are); learning builds the dependence.
+        let mut w_out = DMatrix::from_fn(3, h + 1, |_, _| draw() / h as f64);
         let range =
             SVector::<f64, 3>::new(spec.gain_range.kp, spec.gain_range.ki, spec.gain_range.kd);
         let mut net = Mlp {
@@ -250,7 +264,12 @@ impl NnPid {
         };
         // Output biases: o_j(0) = initial_j / range_j.
         let f0 = net.forward(&[0.0; INPUTS]);
-        let target = [spec.initial.kp, spec.initial.ki, spec.initial.kd];
+        let m = spec.gain_min;
+        let target = [
+            spec.initial.kp - m.kp,
+            spec.initial.ki - m.ki,
+            spec.initial.kd - m.kd,
+        ];
         for j in 0..3 {
             let without_bias: f64 = (0..h).map(|i| w_out[(j, i)] * f0.h[i]).sum();
             w_out[(j, h)] = target[j] / range[j] - without_bias;
@@ -261,9 +280,7 @@ impl NnPid {
             ts_s,
             net,
             range,
-            e1: 0.0,
-            e2: 0.0,
-            y1: None,
+            mem: PidMemory::default(),
         })
     }
 
@@ -276,18 +293,20 @@ impl NnPid {
         let ts = self.ts_s;
         let raw = [
             e,
-            (e - self.e1) / ts,
-            (e - 2.0 * self.e1 + self.e2) / (ts * ts),
+            (e - self.mem.e1) / ts,
+            (e - 2.0 * self.mem.e1 + self.mem.e2) / (ts * ts),
             u_prev_pct,
         ];
         std::array::from_fn(|i| (raw[i] / INPUT_SCALE[i]).tanh())
     }
 
+    /// K_j = gain_min_j + range_j o_j.
     fn gains_of(&self, o: &SVector<f64, 3>) -> PidGains {
+        let m = self.spec.gain_min;
         PidGains {
-            kp: self.range[0] * o[0],
-            ki: self.range[1] * o[1],
-            kd: self.range[2] * o[2],
+            kp: m.kp + self.range[0] * o[0],
+            ki: m.ki + self.range[1] * o[1],
+            kd: m.kd + self.range[2] * o[2],
         }
     }
 
@@ -296,12 +315,13 @@ impl NnPid {
         let x = self.inputs(e, input.u_prev_pct);
         let f = self.net.forward(&x);
         let gains = self.gains_of(&f.o);
-        let du = pid_increment(gains, self.ts_s, e, self.e1, self.e2);
+        let y = input.v_mps;
+        let du = self.mem.increment(gains, self.ts_s, e, y);
         let u = clamp_command(input.u_prev_pct + du);
 
         // Online learning (eq 15 to eq 19). The plant Jacobian sign uses the command change
         // this sample, u(k) - u(k-1), with u(k-1) the command actually applied.
-        let dy = self.y1.map_or(0.0, |y1| input.v_mps - y1);
+        let dy = self.mem.y1.map_or(0.0, |y1| y - y1);
         let jac = match self.spec.jacobian {
             Jacobian::Sign => {
                 let p = dy * (u - input.u_prev_pct);
@@ -316,16 +336,14 @@ impl NnPid {
             Jacobian::Positive => 1.0,
         };
         if jac != 0.0 && self.spec.learning_rate > 0.0 {
-            let de_do = self.de_do(e, jac);
+            let de_do = self.de_do(e, y, jac);
             let (g_out, g_in) = self.net.gradients(&f, &de_do);
             if g_out.iter().chain(g_in.iter()).all(|g| g.is_finite()) {
                 self.net.descend(self.spec.learning_rate, &g_out, &g_in);
             }
         }
 
-        self.e2 = self.e1;
-        self.e1 = e;
-        self.y1 = Some(input.v_mps);
+        self.mem.push(e, y);
         ControllerOutput {
             u_pct: u,
             kp: gains.kp,
@@ -336,8 +354,8 @@ impl NnPid {
 
     /// dE/do_j = dE/de de/dy dy/du du/dK_j dK_j/do_j (eq 15, 16) with the normalised loss and
     /// command: = de_du(e, jac) du/dK_j range_j.
-    fn de_do(&self, e: f64, jac: f64) -> SVector<f64, 3> {
-        let dk = du_dgains(self.ts_s, e, self.e1, self.e2);
+    fn de_do(&self, e: f64, y: f64, jac: f64) -> SVector<f64, 3> {
+        let dk = SVector::<f64, 3>::from(self.mem.regressors(self.ts_s, e, y));
         dk.component_mul(&self.range) * de_du(e, jac)
     }
 }
@@ -363,6 +381,7 @@ mod tests {
                 kd: 5.0,
             },
             jacobian: Jacobian::Sign,
+            gain_min: PidGains::default(),
         }
     }
 
@@ -385,9 +404,13 @@ mod tests {
     #[test]
     fn gradient_matches_finite_differences() {
         let mut c = NnPid::new(&spec(), 0.01).unwrap();
-        c.e1 = 0.19;
-        c.e2 = 0.18;
-        let (e, u_prev, jac) = (0.2, 35.0, -1.0);
+        c.mem = PidMemory {
+            e1: 0.19,
+            e2: 0.18,
+            y1: Some(9.81),
+            y2: Some(9.79),
+        };
+        let (e, y, u_prev, jac) = (0.2, 9.8, 35.0, -1.0);
         let x = c.inputs(e, u_prev);
         let f = c.net.forward(&x);
         assert!(
@@ -395,11 +418,11 @@ mod tests {
             "stay away from the ReLU kink: {:?}",
             f.z
         );
-        let (g_out, g_in) = c.net.gradients(&f, &c.de_do(e, jac));
+        let (g_out, g_in) = c.net.gradients(&f, &c.de_do(e, y, jac));
         let loss = |net: &Mlp| {
             let o = net.forward(&x).o;
             let g = c.gains_of(&o);
-            de_du(e, jac) * (u_prev + pid_increment(g, c.ts_s, e, c.e1, c.e2))
+            de_du(e, jac) * (u_prev + c.mem.increment(g, c.ts_s, e, y))
         };
         let eps = 1e-6;
         let check = |analytic: &DMatrix<f64>, which: usize| {
@@ -434,14 +457,14 @@ mod tests {
     #[test]
     fn a_descent_step_lowers_the_linearised_loss() {
         let mut c = NnPid::new(&spec(), 0.01).unwrap();
-        c.e1 = 0.9;
-        let (e, jac) = (1.0, 1.0);
+        c.mem.e1 = 0.9;
+        let (e, y, jac) = (1.0, 0.0, 1.0);
         let x = c.inputs(e, 10.0);
         let f = c.net.forward(&x);
-        let (go, gi) = c.net.gradients(&f, &c.de_do(e, jac));
+        let (go, gi) = c.net.gradients(&f, &c.de_do(e, y, jac));
         let du = |c: &NnPid| {
             let g = c.gains_of(&c.net.forward(&x).o);
-            pid_increment(g, c.ts_s, e, c.e1, c.e2)
+            c.mem.increment(g, c.ts_s, e, y)
         };
         let before = du(&c);
         c.net.descend(1e-3, &go, &gi);

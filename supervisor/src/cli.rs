@@ -184,4 +184,3 @@ fn sweep_delay(args: SweepArgs) -> Result<()> {
     );
     Ok(())
 }
-

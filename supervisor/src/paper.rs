@@ -532,10 +532,20 @@ impl Table3 {
             "- lowest MSE on the Sc2 profile: {} (paper: GA-PID(Sc2))",
             name(self.argmin(|r| Some(r.mse_sc2)))
         );
+        let best_os = self
+            .argmin(|r| r.overshoot_pct)
+            .and_then(|r| r.overshoot_pct);
+        let tied: Vec<&str> = self
+            .rows
+            .iter()
+            .filter(|r| matches!((r.overshoot_pct, best_os), (Some(o), Some(b)) if o <= b + 0.005))
+            .map(|r| r.method.as_str())
+            .collect();
         let _ = writeln!(
             s,
-            "- lowest step overshoot: {} (paper: GA-PID(Sc3))",
-            name(self.argmin(|r| r.overshoot_pct))
+            "- lowest step overshoot ({} %): {} (paper: GA-PID(Sc3))",
+            opt(best_os, 2),
+            tied.join(", ")
         );
         let _ = writeln!(
             s,

@@ -442,6 +442,33 @@ mod tests {
         );
     }
 
+    /// The identified time constant is the drag time constant of the linearised body,
+    /// tau ~ M / (rho Cd A v0) (rotating inertia and rolling resistance shift it a little, and the
+    /// two-point fit of a finite step is not the small-signal value), and the apparent dead time
+    /// is at least the accelerator actuator's lag.
+    #[test]
+    fn identification_matches_the_physics_of_the_body() {
+        let sc = TableSettings::grid([1, 1, 1], 20.0, GaSettings::default())
+            .cell_scenario(15.0, 0.0, 0.0)
+            .unwrap();
+        let s = IdentifySettings::default();
+        let r = identify(&sc, &s).unwrap();
+        let p = &sc.plant.vehicle;
+        let tau =
+            p.mass_kg / (p.air_density_kgpm3 * p.drag_coefficient * p.frontal_area_m2 * s.v0_mps);
+        assert!(
+            r.fit.tau_s > 0.6 * tau && r.fit.tau_s < 1.4 * tau,
+            "tau {} vs {tau}",
+            r.fit.tau_s
+        );
+        assert!(
+            r.fit.theta_s >= 0.5 * p.accelerator_time_constant_s && r.fit.theta_s < 5.0,
+            "theta {}",
+            r.fit.theta_s
+        );
+        assert!(r.fit.gain > 0.0 && r.simc.kp > 0.0 && r.simc.ki > 0.0);
+    }
+
     #[test]
     fn a_small_table_is_deterministic_across_thread_counts() {
         let s = TableSettings {

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Defaults of `tune` (chosen so Sc1 tunes in well under 30 s on 2 cores, see `bench tune`).
-pub const TUNE_POPULATION: usize = 20;
+pub const TUNE_POPULATION: usize = 24;
 pub const TUNE_GENERATIONS: usize = 20;
 /// Defaults of `tune-table`: grid points per axis (v_ref, slope, wind), cell length, GA size.
 pub const TABLE_POINTS: [usize; 3] = [7, 5, 6];
@@ -32,13 +32,13 @@ pub struct GaArgs {
     #[arg(long)]
     pub generations: Option<usize>,
     /// Kp bounds LO,HI.
-    #[arg(long, value_parser = parse_bounds, default_value = "0,200")]
+    #[arg(long, value_parser = parse_bounds, default_value = "0,1000")]
     pub kp: [f64; 2],
     /// Ki bounds LO,HI.
-    #[arg(long, value_parser = parse_bounds, default_value = "0,50")]
+    #[arg(long, value_parser = parse_bounds, default_value = "0,500")]
     pub ki: [f64; 2],
     /// Kd bounds LO,HI.
-    #[arg(long, value_parser = parse_bounds, default_value = "0,10")]
+    #[arg(long, value_parser = parse_bounds, default_value = "0,100")]
     pub kd: [f64; 2],
     /// Probability of blend crossover.
     #[arg(long, default_value_t = 0.8)]
