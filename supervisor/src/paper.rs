@@ -562,3 +562,49 @@ impl Table3 {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenarios() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+    }
+
+    #[test]
+    fn shipped_results_load_and_every_method_tracks_the_step() {
+        let dir = scenarios();
+        let m = methods(&dir).unwrap();
+        assert_eq!(m.len(), 6 + 3 + 6 + 1);
+        let sc = Scenario::load(&dir.join("step.toml")).unwrap();
+        for (name, spec, _) in &m {
+            let out = run_one(&with_controller(&sc, name, spec.clone())).unwrap();
+            // 0 -> 10 m/s: every method gets the car past 8 m/s within 29 s without a runaway.
+            let v_end = out.series.v_mps.last().unwrap().1;
+            let v_max = out.series.v_mps.iter().map(|p| p.1).fold(0.0, f64::max);
+            assert!(
+                v_end > 8.0 && v_max < 11.0,
+                "{name}: end {v_end}, max {v_max}"
+            );
+        }
+    }
+
+    #[test]
+    fn shipped_scenarios_of_the_controllers_load() {
+        for f in [
+            "sc1-no-disturbance.toml",
+            "sc2-wind-slope.toml",
+            "step.toml",
+            "wltc3b.toml",
+            "sc3-gain-table.toml",
+            "nn-pid.toml",
+        ] {
+            let sc = Scenario::load(&scenarios().join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+            // The spec an ECU receives is self-contained: no path left to read.
+            let json = serde_json::to_string(&sc.controllers[sc.active].spec).unwrap();
+            let back: ControllerSpec = serde_json::from_str(&json).unwrap();
+            controller::Controller::new(&back, sc.ts_s).unwrap_or_else(|e| panic!("{f}: {e}"));
+        }
+        assert!(Scenario::parse(REJECT_TOML, Path::new("reject.toml")).is_ok());
+    }
+}
