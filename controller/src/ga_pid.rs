@@ -144,6 +144,33 @@ mod tests {
     }
 
     #[test]
+    fn slope_is_read_in_degrees_and_wind_in_mps() {
+        let t = GainTable {
+            v_ref_mps: vec![0.0],
+            slope_deg: vec![0.0, 10.0],
+            wind_mps: vec![-10.0, 10.0],
+            kp: vec![0.0, 20.0, 100.0, 120.0],
+            ki: vec![0.0; 4],
+            kd: vec![0.0; 4],
+        };
+        let c = GaPid::new(
+            &GaPidSpec {
+                table_data: Some(t),
+                ..Default::default()
+            },
+            0.01,
+        )
+        .unwrap();
+        let g = c.gains(&ControllerInput {
+            slope_rad: 5f64.to_radians(),
+            wind_mps: 0.0,
+            ..Default::default()
+        });
+        // Half way along both axes: the mean of the four nodes.
+        assert!((g.kp - 60.0).abs() < 1e-9, "{g:?}");
+    }
+
+    #[test]
     fn fixed_gains_behave_as_the_pid() {
         let g = PidGains {
             kp: 12.0,

@@ -473,6 +473,40 @@ mod tests {
     }
 
     #[test]
+    fn the_known_sign_learns_where_the_paper_sign_cannot() {
+        // Car held at rest (y constant) with a positive error: the paper's sign estimate is 0 so
+        // nothing is learnt; with the known +1 sign the gains that raise u grow.
+        let run = |jacobian| {
+            let mut c = NnPid::new(
+                &NnPidSpec {
+                    jacobian,
+                    learning_rate: 0.5,
+                    ..spec()
+                },
+                0.01,
+            )
+            .unwrap();
+            let mut u = 0.0;
+            let mut out = ControllerOutput::default();
+            for k in 0..200 {
+                out = c.step(&ControllerInput {
+                    step: k,
+                    v_ref_mps: 2.0,
+                    v_mps: 0.0,
+                    u_prev_pct: u,
+                    ..Default::default()
+                });
+                u = out.u_pct.min(50.0);
+            }
+            out
+        };
+        let sign = run(Jacobian::Sign);
+        assert!((sign.ki - 5.0).abs() < 0.5, "{sign:?}");
+        let known = run(Jacobian::Positive);
+        assert!(known.ki > sign.ki + 0.5, "{known:?} vs {sign:?}");
+    }
+
+    #[test]
     fn zero_learning_rate_is_a_fixed_pid() {
         let c0 = NnPid::new(
             &NnPidSpec {

@@ -285,6 +285,18 @@ pub fn paper_main(args: &PaperArgs) -> Result<()> {
     Ok(())
 }
 
+/// `scenarios/NAME` of the working directory, or of the source tree this binary was built from.
+fn shipped(name: &str) -> PathBuf {
+    let local = Path::new("scenarios").join(name);
+    if local.exists() {
+        local
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios")
+            .join(name)
+    }
+}
+
 /// `bench tune`: `tune` on Sc1 and the whole `tune-table`, both with default settings.
 pub fn bench_tune() -> Result<()> {
     let dir = std::env::temp_dir().join(format!("cosim-bench-tune-{}", std::process::id()));
@@ -292,7 +304,7 @@ pub fn bench_tune() -> Result<()> {
     let threads = rayon::current_num_threads();
     let t0 = Instant::now();
     let r = tune_main(&TuneArgs {
-        scenario: "scenarios/sc1-no-disturbance.toml".into(),
+        scenario: shipped("sc1-no-disturbance.toml"),
         out: dir.join("sc1.json"),
         ga: GaArgs::defaults(),
     })?;
