@@ -5,6 +5,42 @@ mod common;
 use common::*;
 use std::path::Path;
 
+/// Two PID instances ("pid" active, "soft" on standby) on a ramp profile with wind and slope,
+/// plus `extra` TOML (events, faults).
+fn two_controller_scenario(dir: &Path, name: &str, extra: &str) -> std::path::PathBuf {
+    let text = format!(
+        r#"name = "{name}"
+duration_s = 120.0
+active = "pid"
+[reference]
+kind = "points"
+points = [[0.0, 0.0], [5.0, 0.0], [15.0, 12.0], [40.0, 12.0], [55.0, 20.0], [80.0, 20.0], [95.0, 5.0], [120.0, 5.0]]
+[[wind_mps]]
+kind = "gusts"
+seed = 3
+amplitude = 3.0
+mean_interval_s = 10.0
+[[slope_deg]]
+kind = "points"
+points = [[0.0, 0.0], [30.0, 0.0], [45.0, 4.0], [70.0, -3.0], [120.0, 0.0]]
+[controllers.pid]
+kind = "pid"
+kp = 20.0
+ki = 2.0
+kd = 0.0
+[controllers.soft]
+kind = "pid"
+kp = 8.0
+ki = 0.5
+kd = 0.0
+{extra}
+"#
+    );
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 fn assert_same_trace(scenario: &Path, extra: &[&str], tag: &str) {
     let dir = tempfile::tempdir().unwrap();
     let (ip, mp) = (dir.path().join("ip"), dir.path().join("mp"));
@@ -68,18 +104,12 @@ fn every_controller_kind_is_byte_identical() {
 fn a_scheduled_swap_with_a_standby_is_byte_identical() {
     // Two controllers, one on standby, swapped at t = 60 s: the standby answers every step and
     // the plant applies whichever the schedule names.
-    let text = std::fs::read_to_string(scenario("sc2-wind-slope.toml")).unwrap();
-    let text = format!(
-        "{}\n[controllers.soft]\nkind = \"pid\"\nkp = 8.0\nki = 0.5\nkd = 0.0\n[[events]]\nat_s = 60.0\nswap_to = \"soft\"\n",
-        text.replacen("duration_s = 180.0", "duration_s = 180.0\nactive = \"pid\"", 1)
-    );
     let dir = tempfile::tempdir().unwrap();
-    let sc = dir.path().join("swap.toml");
-    std::fs::write(
-        &sc,
-        text.replace("name = \"sc2-wind-slope\"", "name = \"swap\""),
-    )
-    .unwrap();
+    let sc = two_controller_scenario(
+        dir.path(),
+        "swap",
+        "[[events]]\nat_s = 60.0\nswap_to = \"soft\"\n",
+    );
     assert_same_trace(&sc, &[], "swap");
     // And the trace says which controller drove each sample.
     let out = dir.path().join("again");
@@ -101,14 +131,12 @@ fn a_scheduled_swap_with_a_standby_is_byte_identical() {
 fn simulated_link_faults_are_byte_identical() {
     // Actuation delay with jitter and drops, and a sensing delay: the plant ECU runs the same
     // seeded link models as the in-process loop, with a standby tracking the loop.
-    let text = std::fs::read_to_string(scenario("sc2-wind-slope.toml")).unwrap();
-    let text = format!(
-        "{}\n[controllers.soft]\nkind = \"pid\"\nkp = 8.0\nki = 0.5\nkd = 0.0\n[[events]]\nat_s = 90.0\nswap_to = \"soft\"\n[[faults]]\nkind = \"link\"\nlink = \"controller-to-plant\"\ndelay_ms = 23.0\njitter_ms = 7.0\ndrop_rate = 0.05\n[[faults]]\nkind = \"link\"\nlink = \"plant-to-controller\"\ndelay_ms = 12.0\n",
-        text.replacen("duration_s = 180.0", "duration_s = 180.0\nactive = \"pid\"", 1)
-    );
     let dir = tempfile::tempdir().unwrap();
-    let sc = dir.path().join("faults.toml");
-    std::fs::write(&sc, text).unwrap();
+    let sc = two_controller_scenario(
+        dir.path(),
+        "links",
+        "[[events]]\nat_s = 90.0\nswap_to = \"soft\"\n[[faults]]\nkind = \"link\"\nlink = \"controller-to-plant\"\ndelay_ms = 23.0\njitter_ms = 7.0\ndrop_rate = 0.05\n[[faults]]\nkind = \"link\"\nlink = \"plant-to-controller\"\ndelay_ms = 12.0\n",
+    );
     assert_same_trace(&sc, &[], "links");
 }
 

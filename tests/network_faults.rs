@@ -21,7 +21,7 @@ fn start_long_run(run: &str, out: &std::path::Path) -> Child {
     let child = supervisor()
         .args(["run", "scenarios/wltc3b.toml", "--out"])
         .arg(out)
-        .args(["--run-id", run])
+        .args(["--run-id", run, "--controller", "pid"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -77,7 +77,11 @@ fn kill_ecu_mid_run(role: &str, label: &str) {
     let left: Vec<_> = after.iter().filter(|f| !before.contains(f)).collect();
     assert!(left.is_empty(), "iceoryx2 files left behind: {left:?}");
     // The next run starts cleanly, with no manual cleanup.
-    run_ok(&scenario("step.toml"), &dir.path().join("next"), &[]);
+    run_ok(
+        &step_scenario(dir.path(), ""),
+        &dir.path().join("next"),
+        &[],
+    );
 }
 
 #[test]
@@ -117,7 +121,11 @@ fn ecus_do_not_outlive_a_killed_supervisor() {
     let mut child = child;
     let _ = child.wait();
     // The supervisor's own node died with it; the next run removes it without manual cleanup.
-    run_ok(&scenario("step.toml"), &dir.path().join("next"), &[]);
+    run_ok(
+        &step_scenario(dir.path(), ""),
+        &dir.path().join("next"),
+        &[],
+    );
     assert_no_resources_of(&run);
 }
 
@@ -148,13 +156,7 @@ fn fails(args: &[&str], run: &str) -> String {
 
 fn with_controller_command(command: &str) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(scenario("step.toml")).unwrap();
-    let sc = dir.path().join("ext.toml");
-    let text = text.replace(
-        "[controllers.pid]",
-        &format!("[controllers.pid]\ncommand = {command}"),
-    );
-    std::fs::write(&sc, text).unwrap();
+    let sc = step_scenario(dir.path(), &format!("command = {command}"));
     let p = sc.display().to_string();
     (dir, p)
 }

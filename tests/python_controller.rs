@@ -22,17 +22,10 @@ fn the_python_pid_drives_the_car_to_the_reference() {
     }
     let dir = tempfile::tempdir().unwrap();
     let script = std::path::Path::new(ROOT).join("examples/python/pid_controller.py");
-    let text = std::fs::read_to_string(scenario("step.toml"))
-        .unwrap()
-        .replace(
-            "[controllers.pid]",
-            &format!(
-                "[controllers.pid]\ncommand = [\"python3\", \"{}\"]",
-                script.display()
-            ),
-        );
-    let sc = dir.path().join("python.toml");
-    std::fs::write(&sc, text).unwrap();
+    let sc = step_scenario(
+        dir.path(),
+        &format!("command = [\"python3\", \"{}\"]", script.display()),
+    );
     let run = run_id("python");
     let out = dir.path().join("out");
     run_ok(&sc, &out, &["--run-id", &run]);

@@ -5,6 +5,7 @@ pub mod bench_lockstep;
 pub mod collect;
 pub mod launch;
 pub mod network;
+pub mod paper;
 pub mod record;
 pub mod report;
 pub mod scenario;
@@ -12,6 +13,8 @@ pub mod sim;
 pub mod stress;
 pub mod sweep;
 pub mod timing;
+pub mod tune;
+pub mod tune_cmd;
 pub mod watch;
 
 pub use scenario::Scenario;

@@ -399,7 +399,10 @@ impl Scenario {
                         file: file.clone(),
                         message: format!("[{key}] {}", e.to_string().trim_end()),
                     })?;
-            spec.resolve_paths(base);
+            spec.resolve_paths(base).map_err(|e| ScenarioError::Parse {
+                file: file.clone(),
+                message: format!("[{key}] {e}"),
+            })?;
             controller::Controller::new(&spec, ts_s).map_err(|e| ScenarioError::Parse {
                 file: file.clone(),
                 message: format!("[{key}] {e}"),

@@ -147,3 +147,14 @@ pub fn contiguous_rows(trace: &[u8]) -> u64 {
     }
     n
 }
+
+/// A 30-s speed step 0 -> 10 m/s with one PID controller named `pid`; `extra` goes into its
+/// table (e.g. a `command = [...]`). Independent of the shipped scenarios' contents.
+pub fn step_scenario(dir: &Path, extra: &str) -> PathBuf {
+    let text = format!(
+        "name = \"step-pid\"\nduration_s = 30.0\n[reference]\nkind = \"step\"\nat_s = 1.0\nfrom_mps = 0.0\nto_mps = 10.0\n[controllers.pid]\nkind = \"pid\"\nkp = 20.0\nki = 2.0\nkd = 0.0\n{extra}\n"
+    );
+    let path = dir.join("step-pid.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
