@@ -240,6 +240,12 @@ pub fn run(
     opts: &NetworkOptions,
     rec: &mut Recorder,
 ) -> Result<TimingReport, NetworkError> {
+    if sc.timing.mode != crate::scenario::TimeMode::Lockstep {
+        tracing::warn!(
+            "{}: timing.mode is not lockstep; the network runs in lockstep",
+            sc.file.display()
+        );
+    }
     let dir = RunDir(std::env::temp_dir().join(format!("cosim-{}", opts.run_id)));
     std::fs::create_dir_all(&dir.0)?;
     let plan = plan(sc, opts, &dir.0)?;
