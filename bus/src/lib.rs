@@ -4,6 +4,8 @@
 //! * [`names`]: service names, namespaced by run id (`cosim/<run-id>/<signal>`).
 //! * [`port`]: typed publish + notify, receive + wait over iceoryx2, with step checking.
 //! * [`lockstep`]: the lockstep protocol, its QoS and the per-ECU links.
+//! * [`realtime`]: absolute periodic timers, jitter statistics, sleep-then-spin receive, the
+//!   plant's deadline arbiter; [`rt_link`]: the realtime per-ECU links.
 //!
 //! Models never depend on this crate's transport; ECU shells do.
 
@@ -12,6 +14,8 @@ pub mod lockstep;
 pub mod names;
 pub mod port;
 pub mod process;
+pub mod realtime;
+pub mod rt_link;
 pub mod signals;
 
 pub use names::RunId;

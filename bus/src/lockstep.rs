@@ -122,17 +122,22 @@ pub struct Ecu<S: Service = ipc::Service> {
     last_beat: Instant,
     step: u64,
     swaps: Vec<(u64, u32)>,
+    t0_ns: Option<u64>,
 }
 
-/// Polls run control; a STOP ends every wait.
+/// Polls run control; a STOP ends every wait. A START's argument (the realtime t0) goes to `t0`.
 fn poll_control<S: Service>(
     control: &mut Receiver<S, RunControl>,
     swaps: &mut Vec<(u64, u32)>,
+    t0: &mut Option<u64>,
 ) -> Result<bool> {
     let mut started = false;
     while let Some(c) = control.try_next()? {
         match c.kind {
-            run_control::START => started = true,
+            run_control::START => {
+                started = true;
+                *t0 = Some(c.swap_at_step);
+            }
             run_control::STOP => return Err(BusError::Stopped),
             run_control::SWAP => swaps.push((c.swap_at_step, c.active_controller)),
             k => return Err(BusError::Protocol(format!("unknown run control kind {k}"))),
@@ -171,7 +176,30 @@ impl<S: Service> Ecu<S> {
             last_beat: Instant::now(),
             step: 0,
             swaps: Vec::new(),
+            t0_ns: None,
         })
+    }
+
+    /// The instant of step 0 given with START (realtime runs), once started.
+    pub fn t0_ns(&self) -> Option<u64> {
+        self.t0_ns
+    }
+
+    /// Realtime: reads run control now and sends a heartbeat when one is due (call once per
+    /// period; a STOP is `Err(Stopped)`).
+    pub fn service(&mut self, step: u64) -> Result<()> {
+        self.step = step;
+        poll_control(&mut self.control, &mut self.swaps, &mut self.t0_ns)?;
+        // SAFETY: getppid has no preconditions.
+        if unsafe { libc::getppid() } != self.parent || crate::port::termination_requested() {
+            request_termination();
+            return Err(BusError::Terminated);
+        }
+        if self.last_beat.elapsed() >= HEARTBEAT_PERIOD {
+            self.last_beat = Instant::now();
+            beat(&self.heartbeat, self.role, step, ecu_state::RUNNING)?;
+        }
+        Ok(())
     }
 
     pub fn role(&self) -> Role {
@@ -188,11 +216,12 @@ impl<S: Service> Ecu<S> {
             swaps,
             heartbeat,
             role,
+            t0_ns,
             ..
         } = self;
         let role = *role;
         inbox.wait_for(
-            || Ok(poll_control(control, swaps)?.then_some(())),
+            || Ok(poll_control(control, swaps, t0_ns)?.then_some(())),
             HEARTBEAT_PERIOD,
             || {
                 beat(heartbeat, role, 0, ecu_state::READY)?;
@@ -218,13 +247,14 @@ impl<S: Service> Ecu<S> {
             parent,
             last_beat,
             step,
+            t0_ns,
             ..
         } = self;
         let (role, step, parent) = (*role, *step, *parent);
         // Run control is read when a wake-up brings no data (a STOP or START wakes us with
         // nothing else) and every 64 steps in `progress`, not on the per-step fast path.
         inbox.wait_for(&mut poll, HEARTBEAT_PERIOD, || {
-            poll_control(control, swaps)?;
+            poll_control(control, swaps, t0_ns)?;
             // SAFETY: getppid has no preconditions.
             if unsafe { libc::getppid() } != parent {
                 request_termination();
@@ -245,7 +275,7 @@ impl<S: Service> Ecu<S> {
         if step & 63 != 0 {
             return Ok(());
         }
-        poll_control(&mut self.control, &mut self.swaps)?;
+        poll_control(&mut self.control, &mut self.swaps, &mut self.t0_ns)?;
         if self.last_beat.elapsed() >= HEARTBEAT_PERIOD {
             self.last_beat = Instant::now();
             beat(&self.heartbeat, self.role, step, ecu_state::RUNNING)?;

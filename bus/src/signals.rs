@@ -85,7 +85,8 @@ pub struct Disturbance {
 /// the speed measurement controllers must use: `v_mps` after the scenario's simulated
 /// plant-to-controller link fault (equal to `v_mps` on an ideal link). `command_recv_ns` is
 /// CLOCK_MONOTONIC when the plant received that command (0 before the first), so the controller-to-plant latency is measured from the messages themselves.
-/// `status` is a bit set of [`plant_status`] flags.
+/// `status` is a bit set of [`plant_status`] flags; in realtime, y(k+1) carries the flags of
+/// what happened to the command of sample k.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("cosim::PlantOutput/v1")]
 #[repr(C)]
@@ -128,6 +129,12 @@ pub mod plant_status {
     pub const REJECTED: u32 = 1 << 2;
     /// The run is over: this is y(N), after the last step; no command answers it.
     pub const FINAL: u32 = 1 << 3;
+    /// Realtime: the plant switched to a standby controller (deadline policy `failover`).
+    pub const FAILOVER: u32 = 1 << 4;
+    /// Realtime: a swap requested at run time (`supervisor swap`) took effect.
+    pub const USER_SWAP: u32 = 1 << 5;
+    /// Realtime: the active command of the sample missed its deadline.
+    pub const MISSED: u32 = 1 << 6;
 }
 
 /// Controller command u(k) in percent of full pedal (positive accelerator, negative brake) and
@@ -170,7 +177,8 @@ pub struct Command {
 /// | 24     | u32  | `kind`              |
 /// | 28     | u32  | `active_controller` |
 ///
-/// Size 32 bytes, type name `cosim::RunControl/v1`. `kind` is one of [`run_control`].
+/// Size 32 bytes, type name `cosim::RunControl/v1`. `kind` is one of [`run_control`]. In a
+/// realtime run, `START` carries in `swap_at_step` the CLOCK_MONOTONIC instant (ns) of step 0.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("cosim::RunControl/v1")]
 #[repr(C)]
@@ -225,6 +233,7 @@ pub mod ecu_state {
 /// What every sample has: its step and its send time.
 pub trait Stamped: Copy + core::fmt::Debug + ZeroCopySend + 'static {
     fn step(&self) -> u64;
+    fn sent_ns(&self) -> u64;
     fn set_sent_ns(&mut self, ns: u64);
 }
 
@@ -233,6 +242,9 @@ macro_rules! stamped {
         impl Stamped for $t {
             fn step(&self) -> u64 {
                 self.step
+            }
+            fn sent_ns(&self) -> u64 {
+                self.sent_ns
             }
             fn set_sent_ns(&mut self, ns: u64) {
                 self.sent_ns = ns;

@@ -2,8 +2,10 @@
 //! Active and standby instances run the same loop; the plant decides whose command it applies.
 
 use crate::{Controller, ControllerError, ControllerInput, ControllerSpec};
-use bus::lockstep::ControllerLink;
+use bus::lockstep::{ControllerLink, ControllerStepInput};
 use bus::process::EcuEnv;
+use bus::realtime::RtTiming;
+use bus::rt_link::RtControllerLink;
 use bus::{BusError, Command, Ipc};
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +19,9 @@ pub struct ControllerEcuConfig {
     pub index: u32,
     pub name: String,
     pub spec: ControllerSpec,
+    /// Realtime periods; `None` runs in lockstep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RtTiming>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -35,6 +40,40 @@ impl From<BusError> for EcuError {
     }
 }
 
+/// One controller step from the wire inputs: velocity form, adding to our own last output if
+/// ours was applied, else to what the plant had in effect (a standby tracks the loop and takes
+/// over without a bump).
+fn answer(
+    controller: &mut Controller,
+    cfg: &ControllerEcuConfig,
+    input: &ControllerStepInput,
+    own_last: &mut f64,
+) -> Command {
+    let step = input.plant.step;
+    let applied_ours = step > 0 && input.plant.applied_controller == cfg.index;
+    let out = controller.step(&ControllerInput {
+        step,
+        t_s: step as f64 * cfg.ts_s,
+        v_ref_mps: input.reference.v_ref_mps,
+        v_mps: input.plant.v_meas_mps,
+        wind_mps: input.disturbance.wind_mps,
+        slope_rad: input.disturbance.slope_rad,
+        u_prev_pct: if applied_ours {
+            *own_last
+        } else {
+            input.plant.u_applied_pct
+        },
+    });
+    *own_last = out.u_pct;
+    Command {
+        u_pct: out.u_pct,
+        kp: out.kp,
+        ki: out.ki,
+        kd: out.kd,
+        ..Default::default()
+    }
+}
+
 /// Runs one controller instance in lockstep until the supervisor's STOP.
 pub fn run(env: &EcuEnv, cfg: &ControllerEcuConfig) -> Result<(), EcuError> {
     let mut controller = Controller::new(&cfg.spec, cfg.ts_s).map_err(EcuError::Build)?;
@@ -42,43 +81,65 @@ pub fn run(env: &EcuEnv, cfg: &ControllerEcuConfig) -> Result<(), EcuError> {
     link.ecu.ready(env.connect_timeout)?;
     let mut own_last = 0.0;
     while let Some(input) = link.next_step()? {
-        let step = input.plant.step;
-        // Velocity form: add to our own last output if ours was applied, else to what the plant
-        // had in effect (a standby tracks the loop and takes over without a bump).
-        let applied_ours = step > 0 && input.plant.applied_controller == cfg.index;
-        let out = controller.step(&ControllerInput {
-            step,
-            t_s: step as f64 * cfg.ts_s,
-            v_ref_mps: input.reference.v_ref_mps,
-            v_mps: input.plant.v_meas_mps,
-            wind_mps: input.disturbance.wind_mps,
-            slope_rad: input.disturbance.slope_rad,
-            u_prev_pct: if applied_ours {
-                own_last
-            } else {
-                input.plant.u_applied_pct
-            },
-        });
-        own_last = out.u_pct;
-        let cmd = Command {
-            u_pct: out.u_pct,
-            kp: out.kp,
-            ki: out.ki,
-            kd: out.kd,
-            ..Default::default()
-        };
+        let cmd = answer(&mut controller, cfg, &input, &mut own_last);
         link.send(&input, cmd)?;
     }
     link.ecu.linger()?;
     Ok(())
 }
 
+/// Runs one controller instance on wall-clock time until the supervisor's STOP. From
+/// `nan_from_step` on (a fault-injection hook for tests: `supervisor ecu faulty-controller`)
+/// every command it sends is NaN.
+pub fn run_realtime(
+    env: &EcuEnv,
+    cfg: &ControllerEcuConfig,
+    t: &RtTiming,
+    nan_from_step: Option<u64>,
+) -> Result<(), EcuError> {
+    let mut controller = Controller::new(&cfg.spec, cfg.ts_s).map_err(EcuError::Build)?;
+    let mut link = RtControllerLink::<Ipc>::open(&env.run, cfg.index, *t, env.wait)?;
+    link.ecu.ready(env.connect_timeout)?;
+    let mut own_last = 0.0;
+    while let Some(input) = link.next_step()? {
+        let mut cmd = answer(&mut controller, cfg, &input, &mut own_last);
+        if nan_from_step.is_some_and(|k| input.plant.step >= k) {
+            cmd.u_pct = f64::NAN;
+        }
+        link.send(&input, cmd)?;
+    }
+    bus::rt_link::write_stats(&env.config, &link.stats)
+        .map_err(|e| EcuError::Config(format!("writing stats: {e}")))?;
+    link.ecu.linger()?;
+    Ok(())
+}
+
+/// Runs the instance in its config's mode; `nan_from_step` as in [`run_realtime`].
+pub fn run_any(
+    env: &EcuEnv,
+    cfg: &ControllerEcuConfig,
+    nan_from_step: Option<u64>,
+) -> Result<(), EcuError> {
+    match &cfg.realtime {
+        Some(t) => run_realtime(env, cfg, t, nan_from_step),
+        None => run(env, cfg),
+    }
+}
+
 /// `controller-ecu` / `supervisor ecu controller`: reads the process contract and runs.
 pub fn main(args: impl IntoIterator<Item = String>) -> std::process::ExitCode {
+    main_with(args, None)
+}
+
+/// [`main`] with the NaN fault hook of [`run_realtime`].
+pub fn main_with(
+    args: impl IntoIterator<Item = String>,
+    nan_from_step: Option<u64>,
+) -> std::process::ExitCode {
     bus::process::ecu_main("controller", args, |env| {
         let text = env.config_text().map_err(EcuError::Config)?;
         let cfg: ControllerEcuConfig = serde_json::from_str(&text)
             .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
-        run(env, &cfg)
+        run_any(env, &cfg, nan_from_step)
     })
 }

@@ -4,6 +4,8 @@
 use crate::{DisturbanceError, Environment, EnvironmentSpec};
 use bus::lockstep::DisturbanceLink;
 use bus::process::EcuEnv;
+use bus::realtime::RtTiming;
+use bus::rt_link::RtDisturbanceLink;
 use bus::{BusError, Disturbance, Ipc, Reference};
 use serde::{Deserialize, Serialize};
 
@@ -15,6 +17,9 @@ pub struct DisturbanceEcuConfig {
     pub steps: u64,
     pub environment: EnvironmentSpec,
     pub controllers: usize,
+    /// Realtime periods; `None` runs in lockstep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RtTiming>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -75,12 +80,46 @@ pub fn run(env: &EcuEnv, cfg: &DisturbanceEcuConfig) -> Result<(), EcuError> {
     Ok(())
 }
 
+/// Runs the disturbance ECU on wall-clock time (see `bus::rt_link`) until the supervisor's STOP.
+pub fn run_realtime(
+    env: &EcuEnv,
+    cfg: &DisturbanceEcuConfig,
+    t: &RtTiming,
+) -> Result<(), EcuError> {
+    let environment = cfg.environment.build().map_err(EcuError::Build)?;
+    let mut link = RtDisturbanceLink::<Ipc>::open(&env.run, env.wait)?;
+    link.ecu.ready(env.connect_timeout)?;
+    let stats = link.run(t, cfg.steps, |t_s| {
+        let s = environment.sample(t_s);
+        (
+            Reference {
+                t_s,
+                v_ref_mps: s.v_ref_mps,
+                ..Default::default()
+            },
+            Disturbance {
+                t_s,
+                wind_mps: s.wind_mps,
+                slope_rad: s.slope_rad,
+                ..Default::default()
+            },
+        )
+    })?;
+    bus::rt_link::write_stats(&env.config, &stats)
+        .map_err(|e| EcuError::Config(format!("writing stats: {e}")))?;
+    link.ecu.linger()?;
+    Ok(())
+}
+
 /// `disturbance-ecu` / `supervisor ecu disturbance`: reads the process contract and runs.
 pub fn main(args: impl IntoIterator<Item = String>) -> std::process::ExitCode {
     bus::process::ecu_main("disturbance", args, |env| {
         let text = env.config_text().map_err(EcuError::Config)?;
         let cfg: DisturbanceEcuConfig = serde_json::from_str(&text)
             .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
-        run(env, &cfg)
+        match &cfg.realtime {
+            Some(t) => run_realtime(env, &cfg, t),
+            None => run(env, &cfg),
+        }
     })
 }

@@ -5,7 +5,9 @@ use crate::{PlantConfig, PlantError, PlantInput, VehicleOutput};
 use bus::link::{drive_sample, DelayLine, LinkFault};
 use bus::lockstep::{PlantLink, Schedule};
 use bus::process::EcuEnv;
-use bus::{plant_status, BusError, Ipc, PlantOutput, NO_CONTROLLER};
+use bus::realtime::{Applied, RtTiming};
+use bus::rt_link::{RtPlant, RtPlantLink};
+use bus::{plant_status, BusError, Disturbance, Ipc, PlantOutput, NO_CONTROLLER};
 use serde::{Deserialize, Serialize};
 
 /// The plant's part of a resolved scenario.
@@ -27,6 +29,9 @@ pub struct PlantEcuConfig {
     /// Simulated link faults, applied here exactly as the in-process loop applies them.
     pub controller_to_plant: LinkFault,
     pub plant_to_controller: LinkFault,
+    /// Realtime periods and deadline policy; `None` runs in lockstep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RtTiming>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -136,12 +141,57 @@ pub fn run(env: &EcuEnv, cfg: &PlantEcuConfig) -> Result<(), EcuError> {
     Ok(())
 }
 
+/// The vehicle as the realtime loop drives it: one substep of `dt_s` per plant tick.
+struct RealtimeVehicle {
+    vehicle: crate::Vehicle,
+    dt_s: f64,
+}
+
+impl RtPlant for RealtimeVehicle {
+    type Error = PlantError;
+
+    fn output(&mut self, step: u64, applied: &Applied, status: u32) -> PlantOutput {
+        let y = self.vehicle.output();
+        let applied = (applied.u_pct, applied.controller, applied.recv_ns);
+        to_wire(step, &y, y.v_mps, applied, status)
+    }
+
+    fn substep(&mut self, u_pct: f64, d: &Disturbance) -> Result<(), PlantError> {
+        let u = PlantInput {
+            u_pct,
+            wind_mps: d.wind_mps,
+            slope_rad: d.slope_rad,
+        };
+        self.vehicle.step(&u, self.dt_s).map(|_| ())
+    }
+}
+
+/// Runs the plant ECU on wall-clock time (see `bus::rt_link`) until the supervisor's STOP.
+pub fn run_realtime(env: &EcuEnv, cfg: &PlantEcuConfig, t: &RtTiming) -> Result<(), EcuError> {
+    let vehicle = cfg.plant.build().map_err(EcuError::Build)?;
+    let schedule = Schedule::new(cfg.active, cfg.swaps.clone());
+    let mut link = RtPlantLink::<Ipc>::open(&env.run, cfg.controllers, env.wait)?;
+    link.ecu.ready(env.connect_timeout)?;
+    let mut core = RealtimeVehicle {
+        vehicle,
+        dt_s: t.plant_period_ns as f64 * 1e-9,
+    };
+    let stats = link.run(t, cfg.steps, schedule, &mut core)?;
+    bus::rt_link::write_stats(&env.config, &stats)
+        .map_err(|e| EcuError::Config(format!("writing stats: {e}")))?;
+    link.ecu.linger()?;
+    Ok(())
+}
+
 /// `plant-ecu` / `supervisor ecu plant`: reads the process contract and runs.
 pub fn main(args: impl IntoIterator<Item = String>) -> std::process::ExitCode {
     bus::process::ecu_main("plant", args, |env| {
         let text = env.config_text().map_err(EcuError::Config)?;
         let cfg: PlantEcuConfig = serde_json::from_str(&text)
             .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
-        run(env, &cfg)
+        match &cfg.realtime {
+            Some(t) => run_realtime(env, &cfg, t),
+            None => run(env, &cfg),
+        }
     })
 }

@@ -41,6 +41,15 @@ enum Command {
         #[command(flatten)]
         lockstep: LockstepBenchArgs,
     },
+    /// Make controller NAME active in a running realtime run (from another terminal).
+    Swap {
+        /// The run id the run printed at start (`run --run-id` sets it).
+        #[arg(long = "run")]
+        run: String,
+        /// A controller instance name of that run's scenario.
+        #[arg(long)]
+        to: String,
+    },
     /// Runs one ECU of a network (started by `run`; see `bus::process` for the contract).
     #[command(hide = true)]
     Ecu {
@@ -64,6 +73,15 @@ struct LockstepBenchArgs {
     /// Also measure these settings first (comma separated), e.g. `block@nopin,spin:50@nopin`.
     #[arg(long, value_delimiter = ',')]
     compare: Vec<String>,
+    /// `bench realtime`: seconds of each realtime run.
+    #[arg(long, default_value_t = 60.0)]
+    duration_s: f64,
+    /// `bench realtime`: skip the --stress run.
+    #[arg(long)]
+    idle_only: bool,
+    /// `bench realtime`: also measure idle runs with these spin margins (us), comma separated.
+    #[arg(long, value_delimiter = ',')]
+    margins_us: Vec<f64>,
 }
 
 #[derive(clap::Args)]
@@ -91,6 +109,12 @@ struct RunArgs {
     /// CPU placement of plant and controllers: `auto` (one CPU for the chain), `none`, or a CPU.
     #[arg(long, default_value = "auto")]
     pin: String,
+    /// Run on wall-clock time (same as `[timing] mode = "realtime"`).
+    #[arg(long)]
+    realtime: bool,
+    /// Realtime: add a bounded CPU load during the run (same as `[timing] stress = true`).
+    #[arg(long)]
+    stress: bool,
 }
 
 #[derive(clap::Args)]
@@ -123,6 +147,8 @@ enum BenchTarget {
     Lockstep,
     /// `tune` on Sc1 and the whole `tune-table`, default settings.
     Tune,
+    /// A 60-s realtime run at the default periods, idle and with --stress: latency and misses.
+    Realtime,
 }
 
 pub fn main() -> ExitCode {
@@ -145,7 +171,9 @@ pub fn main() -> ExitCode {
             BenchTarget::Plant => crate::bench_plant::run(),
             BenchTarget::Tune => supervisor::tune_cmd::bench_tune(),
             BenchTarget::Lockstep => bench_lockstep(lockstep),
+            BenchTarget::Realtime => bench_realtime(lockstep),
         },
+        Command::Swap { run, to } => swap(&run, &to),
         Command::Ecu { role, args } => return ecu(&role, args),
     };
     match result {
@@ -166,7 +194,17 @@ fn load(path: &Path, controller: Option<&str>) -> Result<Scenario> {
 }
 
 fn run(args: RunArgs) -> Result<()> {
-    let sc = load(&args.scenario, args.controller.as_deref())?;
+    let mut sc = load(&args.scenario, args.controller.as_deref())?;
+    if args.realtime {
+        sc.timing.mode = supervisor::scenario::TimeMode::Realtime;
+    }
+    if args.stress {
+        sc.timing.stress = true;
+    }
+    let realtime = sc.timing.mode == supervisor::scenario::TimeMode::Realtime;
+    if realtime && args.in_process {
+        anyhow::bail!("--in-process runs in lockstep only; a realtime run is a network of ECUs");
+    }
     if !args.in_process {
         return run_network(&args, &sc);
     }
@@ -210,6 +248,7 @@ fn run(args: RunArgs) -> Result<()> {
         links: None,
         ecus: Vec::new(),
         deadline_misses: 0,
+        realtime: None,
     };
     supervisor::record::write_json(&args.out.join("timing.json"), &timing)?;
     println!(
@@ -285,6 +324,21 @@ fn run_network(args: &RunArgs, sc: &Scenario) -> Result<()> {
         connect_timeout: std::time::Duration::from_millis(args.connect_timeout_ms),
         pin: pin(&args.pin)?,
     };
+    if sc.timing.mode == supervisor::scenario::TimeMode::Realtime {
+        // Printed first, so a second terminal can `swap --run ID --to NAME`.
+        println!(
+            "run id {} (realtime, {:.1} s; controllers: {})",
+            opts.run_id,
+            sc.steps as f64 * sc.ts_s,
+            sc.controllers
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        use std::io::Write as _;
+        let _ = std::io::stdout().flush();
+    }
     let started = Instant::now();
     let mut rec = Recorder::create(&args.out, sc)
         .with_context(|| format!("creating output directory {}", args.out.display()))?;
@@ -328,11 +382,35 @@ fn ecu(role: &str, args: Vec<String>) -> ExitCode {
         "disturbance" => disturbance::ecu::main(args),
         "controller" => controller::ecu::main(args),
         "pong" => supervisor::bench_lockstep::pong_main(args),
+        // Test-only fault injection: a realtime controller that sends NaN from a step on.
+        "faulty-controller" => match args.split_first() {
+            Some((k, rest)) if k.parse::<u64>().is_ok() => {
+                controller::ecu::main_with(rest.to_vec(), k.parse().ok())
+            }
+            _ => {
+                eprintln!("error: faulty-controller: expected NAN_FROM_STEP first");
+                ExitCode::from(2)
+            }
+        },
         other => {
             eprintln!("error: unknown ECU role `{other}` (plant, disturbance, controller)");
             ExitCode::from(2)
         }
     }
+}
+
+fn swap(run: &str, to: &str) -> Result<()> {
+    bus::port::quiet_iceoryx_log();
+    let r = supervisor::swap::swap(run, to)?;
+    println!("run {run}: swap to `{to}` requested at step {}", r.step);
+    Ok(())
+}
+
+fn bench_realtime(a: LockstepBenchArgs) -> Result<()> {
+    bus::port::quiet_iceoryx_log();
+    bus::port::install_termination_handler();
+    let exe = std::env::current_exe().context("locating the supervisor binary")?;
+    supervisor::bench_realtime::run(&exe, a.duration_s, a.idle_only, &a.margins_us)
 }
 
 fn bench_lockstep(a: LockstepBenchArgs) -> Result<()> {

@@ -188,8 +188,55 @@ impl Collector {
     }
 }
 
+/// What the supervisor's recording loop needs of a collector (lockstep or realtime).
+pub trait Collect {
+    fn push_reference(&mut self, r: Reference);
+    fn push_disturbance(&mut self, d: Disturbance);
+    fn push_plant(&mut self, y: PlantOutput);
+    fn push_command(&mut self, c: Command) -> Result<(), CollectError>;
+    /// Rows recorded so far (= the next step to record).
+    fn recorded(&self) -> u64;
+    /// True once every row and the plant's final output were seen.
+    fn finished(&self) -> bool;
+    /// Wall time from y(0) to the last plant output seen, in ns.
+    fn stepping_ns(&self) -> u64;
+    fn latency(&self) -> &LinkLatencies;
+    /// Records every complete row (and its events) into `rec`.
+    fn drain_into(&mut self, rec: &mut crate::record::Recorder) -> Result<(), CollectError>;
+}
+
+impl Collect for Collector {
+    fn push_reference(&mut self, r: Reference) {
+        Collector::push_reference(self, r)
+    }
+    fn push_disturbance(&mut self, d: Disturbance) {
+        Collector::push_disturbance(self, d)
+    }
+    fn push_plant(&mut self, y: PlantOutput) {
+        Collector::push_plant(self, y)
+    }
+    fn push_command(&mut self, c: Command) -> Result<(), CollectError> {
+        Collector::push_command(self, c)
+    }
+    fn recorded(&self) -> u64 {
+        Collector::recorded(self)
+    }
+    fn finished(&self) -> bool {
+        Collector::finished(self)
+    }
+    fn stepping_ns(&self) -> u64 {
+        Collector::stepping_ns(self)
+    }
+    fn latency(&self) -> &LinkLatencies {
+        &self.latency
+    }
+    fn drain_into(&mut self, rec: &mut crate::record::Recorder) -> Result<(), CollectError> {
+        self.drain(|s| rec.add(s))
+    }
+}
+
 /// The in-process loop's sample, rebuilt from the wire (every field a bit-exact copy).
-fn row(
+pub(crate) fn row(
     step: u64,
     t_s: f64,
     r: &Reference,

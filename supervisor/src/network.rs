@@ -5,10 +5,10 @@
 //! The supervisor is off the per-step path: it reads the buffered samples about every
 //! millisecond; a full buffer blocks the publisher (backpressure), so no sample is ever lost.
 
-use crate::collect::{CollectError, Collector};
+use crate::collect::{Collect, CollectError, Collector};
 use crate::launch::{self, EcuCommand, EcuProcess, LaunchError};
 use crate::record::Recorder;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, TimeMode};
 use crate::timing::{EcuReport, LinkReport, TimingReport};
 use crate::watch::{Fault, Watch};
 use bus::lockstep::{self, command_signal, Role, BUFFER, CONTROL_QOS, DATA_QOS, HEARTBEAT_QOS};
@@ -28,6 +28,7 @@ pub struct NetworkOptions {
     pub connect_timeout: Duration,
     /// Pin plant and controllers (the strictly sequential per-step chain) to this CPU: a wake-up
     /// then costs a context switch instead of waking another (virtual) CPU. See the README.
+    /// Ignored in realtime.
     pub pin: Option<usize>,
 }
 
@@ -100,6 +101,7 @@ fn plan(
     let builtin = |role: &str| (opts.exe.clone(), vec!["ecu".to_string(), role.to_string()]);
     let mut out = Vec::new();
     let (ts_ns, substep_ns, substeps) = sc.time_base_ns();
+    let realtime = (sc.timing.mode == TimeMode::Realtime).then(|| sc.rt_timing());
     let plant = plant::ecu::PlantEcuConfig {
         ts_s: sc.ts_s,
         steps: sc.steps,
@@ -112,6 +114,7 @@ fn plan(
         substeps,
         controller_to_plant: sc.links.controller_to_plant,
         plant_to_controller: sc.links.plant_to_controller,
+        realtime,
     };
     let (program, args) = builtin("plant");
     out.push((
@@ -128,6 +131,7 @@ fn plan(
         steps: sc.steps,
         environment: sc.environment.clone(),
         controllers: n,
+        realtime,
     };
     let (program, args) = builtin("disturbance");
     out.push((
@@ -146,6 +150,7 @@ fn plan(
             index: i as u32,
             name: c.name.clone(),
             spec: c.spec.clone(),
+            realtime,
         };
         let (program, args) = match &c.command {
             Some(cmd) => (PathBuf::from(&cmd[0]), cmd[1..].to_vec()),
@@ -204,15 +209,21 @@ impl Ports {
     }
 
     fn send_control(&self, kind: u32) -> Result<(), BusError> {
+        self.send_control_arg(kind, 0)
+    }
+
+    /// Run control with an argument (START of a realtime run: t0 in `swap_at_step`).
+    fn send_control_arg(&self, kind: u32, arg: u64) -> Result<(), BusError> {
         self.control.send(RunControl {
             kind,
+            swap_at_step: arg,
             ..Default::default()
         })?;
         self.wakers.iter().try_for_each(|w| w.wake())
     }
 
     /// Moves every buffered sample into the collector.
-    fn drain(&mut self, col: &mut Collector, watch: &mut Watch) -> Result<(), NetworkError> {
+    fn drain(&mut self, col: &mut dyn Collect, watch: &mut Watch) -> Result<(), NetworkError> {
         while let Some(hb) = self.heartbeat.try_next()? {
             watch.note(&hb);
         }
@@ -240,20 +251,18 @@ pub fn run(
     opts: &NetworkOptions,
     rec: &mut Recorder,
 ) -> Result<TimingReport, NetworkError> {
-    if sc.timing.mode != crate::scenario::TimeMode::Lockstep {
-        tracing::warn!(
-            "{}: timing.mode is not lockstep; the network runs in lockstep",
-            sc.file.display()
-        );
-    }
-    let dir = RunDir(std::env::temp_dir().join(format!("cosim-{}", opts.run_id)));
+    let realtime = sc.timing.mode == TimeMode::Realtime;
+    let dir = RunDir(crate::swap::run_dir(&opts.run_id));
     std::fs::create_dir_all(&dir.0)?;
     let plan = plan(sc, opts, &dir.0)?;
     let mut ports = Ports::open(&opts.run_id, sc.controllers.len())?;
     let started = Instant::now();
     let mut procs: Vec<EcuProcess> = Vec::new();
     for (cmd, config) in &plan {
-        let cpu = opts.pin.filter(|_| cmd.role != Role::Disturbance);
+        // Realtime ECUs sleep and spin on their own periods: pinning would serialise them.
+        let cpu = opts
+            .pin
+            .filter(|_| cmd.role != Role::Disturbance && !realtime);
         match launch::spawn(
             cmd,
             &opts.run_id,
@@ -273,15 +282,36 @@ pub fn run(
     }
     let mut watch = Watch::new(&opts.run_id, procs, started);
     let ideal = sc.links.controller_to_plant.is_ideal();
-    let mut col = Collector::new(sc.ts_s, sc.steps, sc.controllers.len(), ideal);
-    let result = supervise(sc, opts, rec, &mut ports, &mut watch, &mut col, started);
+    let mut col: Box<dyn Collect> = if realtime {
+        rec.add_names(&crate::rt_collect::RtCollector::pseudo_names());
+        Box::new(crate::rt_collect::RtCollector::new(sc))
+    } else {
+        Box::new(Collector::new(
+            sc.ts_s,
+            sc.steps,
+            sc.controllers.len(),
+            ideal,
+        ))
+    };
+    let stress = (realtime && sc.timing.stress).then(|| {
+        let mut spec = crate::stress::StressSpec::default();
+        if let Some(w) = sc.timing.stress_workers {
+            spec.workers = w;
+        }
+        (spec.workers, crate::stress::Stress::start(spec))
+    });
+    let result = supervise(sc, opts, rec, &mut ports, &mut watch, col.as_mut(), started);
+    let stress_workers = stress.map_or(0, |(w, s)| {
+        s.stop();
+        w
+    });
     shutdown(&ports, &mut watch.procs);
     drop(ports);
     cleanup(&opts.run_id);
     let wall_s = result?;
     for p in &watch.procs {
         if let Some((exit, _)) = p.exit {
-            if exit != launch::Exit::Code(0) {
+            if exit != launch::Exit::Code(0) && !watch.is_tolerated(p.pid) {
                 return Err(NetworkError::BadExit {
                     label: p.label.clone(),
                     pid: p.pid,
@@ -290,7 +320,45 @@ pub fn run(
             }
         }
     }
-    Ok(report(sc, opts, &col, &watch, wall_s))
+    let mut timing = report(sc, opts, col.as_ref(), &watch, wall_s);
+    if realtime {
+        let stats: Vec<_> = plan
+            .iter()
+            .zip(&watch.procs)
+            .map(|((_, config), p)| {
+                let st = std::fs::read_to_string(bus::rt_link::stats_path(config))
+                    .ok()
+                    .and_then(|t| serde_json::from_str::<bus::rt_link::RtStats>(&t).ok());
+                (p.label.clone(), st, p.cpu.as_secs_f64())
+            })
+            .collect();
+        let misses = stats
+            .first()
+            .and_then(|s| s.1.as_ref())
+            .map_or_else(Vec::new, |s| s.deadline_misses.clone());
+        timing.mode = "realtime".into();
+        timing.wait = format!(
+            "sleep-then-spin (margin {} us)",
+            sc.rt_timing().spin_margin_ns / 1000
+        );
+        timing.deadline_misses = misses.len() as u64;
+        let lat = col.latency();
+        crate::rt_report::write_latency_svg(
+            &rec.dir().join("latency.svg"),
+            lat,
+            stats.first().and_then(|s| s.1.as_ref()),
+        )
+        .map_err(|e| NetworkError::Config(e.to_string()))?;
+        timing.realtime = Some(crate::rt_report::RealtimeReport::new(
+            sc.rt_timing(),
+            lat,
+            &stats,
+            &misses,
+            wall_s,
+            stress_workers,
+        ));
+    }
+    Ok(timing)
 }
 
 /// Barrier, stepping, recording; returns the wall time of the stepping phase.
@@ -300,11 +368,12 @@ fn supervise(
     rec: &mut Recorder,
     ports: &mut Ports,
     watch: &mut Watch,
-    col: &mut Collector,
+    col: &mut dyn Collect,
     started: Instant,
 ) -> Result<f64, NetworkError> {
+    let realtime = sc.timing.mode == TimeMode::Realtime;
     let tick = Duration::from_millis(5);
-    let fault = |f: Fault, col: &Collector| NetworkError::Fault {
+    let fault = |f: Fault, col: &dyn Collect| NetworkError::Fault {
         t_s: col.recorded() as f64 * sc.ts_s,
         recorded: col.recorded(),
         steps: sc.steps,
@@ -331,12 +400,27 @@ fn supervise(
         }
         std::thread::sleep(tick);
     }
-    ports.send_control(run_control::START)?;
+    // Realtime: step 0 is 100 ms from now, time for every ECU to see START and arm its timer.
+    let t0_ns = if realtime {
+        bus::monotonic_ns() + 100_000_000
+    } else {
+        0
+    };
+    ports.send_control_arg(run_control::START, t0_ns)?;
+    let registry = crate::swap::Registry {
+        run_id: opts.run_id.to_string(),
+        pid: std::process::id(),
+        mode: if realtime { "realtime" } else { "lockstep" }.into(),
+        controllers: sc.controllers.iter().map(|c| c.name.clone()).collect(),
+        t0_ns,
+        ts_ns: sc.rt_timing().ts_ns,
+    };
+    crate::record::write_json(&crate::swap::registry_path(&opts.run_id), &registry)?;
     let stepping = Instant::now();
     let mut failed: Option<NetworkError> = None;
     while !col.finished() {
         ports.drain(col, watch)?;
-        if let Err(e) = col.drain(|s| rec.add(s)) {
+        if let Err(e) = col.drain_into(rec) {
             failed = Some(e.into());
             break;
         }
@@ -344,9 +428,22 @@ fn supervise(
             break;
         }
         if let Some(f) = watch.check() {
+            if realtime && watch.tolerate(&f) {
+                // The plant's deadline policy handles a missing controller: log and go on.
+                let step = bus::monotonic_ns().saturating_sub(t0_ns) / registry.ts_ns.max(1);
+                rec.event(&crate::record::Event {
+                    step,
+                    t_s: step as f64 * sc.ts_s,
+                    kind: crate::record::EventKind::Fault {
+                        ecu: fault_ecu(&f),
+                        what: f.to_string(),
+                    },
+                })?;
+                continue;
+            }
             // Record what the others had already sent, then report.
             let _ = ports.drain(col, watch);
-            let _ = col.drain(|s| rec.add(s));
+            let _ = col.drain_into(rec);
             failed = Some(fault(f, col));
             break;
         }
@@ -361,6 +458,14 @@ fn supervise(
         return Err(e);
     }
     Ok(stepping.elapsed().as_secs_f64())
+}
+
+/// The ECU a fault is about, as events name it.
+fn fault_ecu(f: &Fault) -> String {
+    match f {
+        Fault::Died { label, .. } | Fault::Silent { label, .. } => label.clone(),
+        Fault::DeadNode { name } => name.clone(),
+    }
 }
 
 /// STOP, then a grace period, then SIGKILL for whatever is left.
@@ -385,11 +490,11 @@ fn cleanup(run: &RunId) {
 fn report(
     sc: &Scenario,
     opts: &NetworkOptions,
-    col: &Collector,
+    col: &dyn Collect,
     watch: &Watch,
     wall_s: f64,
 ) -> TimingReport {
-    let l = &col.latency;
+    let l = col.latency();
     let stepping_s = col.stepping_ns() as f64 * 1e-9;
     TimingReport {
         mode: "lockstep".into(),
@@ -423,5 +528,6 @@ fn report(
             })
             .collect(),
         deadline_misses: 0,
+        realtime: None,
     }
 }

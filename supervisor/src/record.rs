@@ -244,6 +244,17 @@ impl Recorder {
         self.events.flush()
     }
 
+    /// True if a row of `controller` would show a controller change.
+    pub fn would_swap(&self, controller: usize) -> bool {
+        self.previous.is_some_and(|(p, _)| p != controller)
+    }
+
+    /// Names for controller indices after the scenario's (realtime pseudo controllers such as
+    /// `safe-stop`).
+    pub fn add_names(&mut self, names: &[&str]) {
+        self.names.extend(names.iter().map(|n| n.to_string()));
+    }
+
     /// Names the cause of the next controller change the trace shows (default `schedule`).
     pub fn set_swap_cause(&mut self, cause: &str) {
         self.swap_cause = Some(cause.to_string());

@@ -266,3 +266,67 @@ mod tests {
         assert!(svg.matches("<polyline").count() >= 2, "{svg}");
     }
 }
+
+/// One distribution of a histogram panel: (bin lower edge, bin upper edge, count).
+#[derive(Debug, Clone)]
+pub struct Histogram {
+    pub name: String,
+    pub bins: Vec<(f64, f64, u64)>,
+}
+
+/// Writes latency histograms, one panel per entry of `panels` (title, distributions), on a
+/// logarithmic time axis (us) with counts on a logarithmic axis, drawn as step outlines.
+pub fn write_histogram_svg(
+    path: &Path,
+    panels: &[(String, Vec<Histogram>)],
+) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        file: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let height = 300 * panels.len().max(1) as u32;
+    let root = SVGBackend::new(path, (900, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let areas = root.split_evenly((panels.len().max(1), 1));
+    for ((title, hists), area) in panels.iter().zip(areas.iter()) {
+        let bins = || hists.iter().flat_map(|h| h.bins.iter());
+        let x0 = bins().map(|b| b.0).fold(f64::INFINITY, f64::min).max(0.1);
+        let x1 = bins().map(|b| b.1).fold(0.0, f64::max).max(x0 * 10.0);
+        let y1 = bins().map(|b| b.2).max().unwrap_or(1).max(1) as f64 * 2.0;
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(32)
+            .y_label_area_size(56)
+            .build_cartesian_2d((x0..x1).log_scale(), (0.5..y1).log_scale())
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("latency (us)")
+            .y_desc("samples")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (i, h) in hists.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let mut outline = Vec::with_capacity(h.bins.len() * 3);
+            for &(lo, hi, n) in &h.bins {
+                let y = (n as f64).max(0.5);
+                outline.extend([(lo.max(x0), 0.5), (lo.max(x0), y), (hi, y), (hi, 0.5)]);
+            }
+            chart
+                .draw_series(LineSeries::new(outline, color.stroke_width(1)))
+                .map_err(|e| err(&e))?
+                .label(h.name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

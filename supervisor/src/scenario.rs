@@ -106,11 +106,41 @@ pub enum DeadlinePolicy {
     Abort,
 }
 
+/// `[timing]`. The realtime keys are ignored in lockstep (which has no wall-clock periods).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimingSpec {
     pub mode: TimeMode,
     pub deadline_policy: DeadlinePolicy,
+    /// Realtime plant tick = integration substep (default `plant.substep_s`); divides Ts.
+    pub plant_period_ms: Option<f64>,
+    /// Period of the wind/slope signal (default 100 ms); a multiple of Ts.
+    pub disturbance_period_ms: Option<f64>,
+    /// A command for sample k must arrive by t_k + deadline (default Ts); in (0, Ts].
+    pub deadline_ms: Option<f64>,
+    /// Receivers wake this long before a sample is due, then poll (default 50 us).
+    pub spin_margin_us: Option<f64>,
+    /// Longest poll after the due time before a receiver blocks (default 300 us).
+    pub spin_max_us: Option<f64>,
+    /// Run a bounded CPU load (`supervisor::stress`) during the run.
+    pub stress: bool,
+    /// Stress threads (default: one per CPU).
+    pub stress_workers: Option<usize>,
+}
+
+pub const DEFAULT_DISTURBANCE_PERIOD_MS: f64 = 100.0;
+pub const DEFAULT_SPIN_MARGIN_US: f64 = 50.0;
+pub const DEFAULT_SPIN_MAX_US: f64 = 300.0;
+
+impl From<DeadlinePolicy> for bus::realtime::Policy {
+    fn from(p: DeadlinePolicy) -> Self {
+        match p {
+            DeadlinePolicy::Hold => Self::Hold,
+            DeadlinePolicy::Failover => Self::Failover,
+            DeadlinePolicy::SafeStop => Self::SafeStop,
+            DeadlinePolicy::Abort => Self::Abort,
+        }
+    }
 }
 
 /// A scheduled event: `[[events]] at_s = 60, swap_to = "nn"`.
@@ -436,6 +466,7 @@ impl Scenario {
                 ))
             }
         };
+        validate_timing(&raw.timing, ts_s, substep_s, controllers.len(), &invalid)?;
         let mut swaps = Vec::new();
         for (i, ev) in raw.events.iter().enumerate() {
             let key = format!("events[{i}]");
@@ -595,6 +626,24 @@ impl Scenario {
         (ts_ns, sub_ns, ts_ns / sub_ns)
     }
 
+    /// The realtime periods and policy of this scenario, in integer nanoseconds.
+    pub fn rt_timing(&self) -> bus::realtime::RtTiming {
+        let t = &self.timing;
+        let ns = |ms: f64| (ms * 1e6).round() as u64;
+        let ts_ns = ns(self.ts_s * 1e3);
+        bus::realtime::RtTiming {
+            ts_ns,
+            plant_period_ns: ns(t.plant_period_ms.unwrap_or(self.plant.substep_s * 1e3)),
+            disturbance_period_ns: ns(t
+                .disturbance_period_ms
+                .unwrap_or(default_disturbance_ms(self.ts_s))),
+            deadline_ns: t.deadline_ms.map_or(ts_ns, ns),
+            policy: t.deadline_policy.into(),
+            spin_margin_ns: ns(t.spin_margin_us.unwrap_or(DEFAULT_SPIN_MARGIN_US) * 1e-3),
+            spin_max_ns: ns(t.spin_max_us.unwrap_or(DEFAULT_SPIN_MAX_US) * 1e-3),
+        }
+    }
+
     /// Which controller is active at `step`, after the scheduled swaps.
     pub fn active_at(&self, step: u64) -> usize {
         self.swaps
@@ -603,6 +652,86 @@ impl Scenario {
             .last()
             .map_or(self.active, |s| s.to)
     }
+}
+
+/// 100 ms, or the sample time if that is longer.
+fn default_disturbance_ms(ts_s: f64) -> f64 {
+    let ts_ms = ts_s * 1e3;
+    (DEFAULT_DISTURBANCE_PERIOD_MS / ts_ms).round().max(1.0) * ts_ms
+}
+
+/// Checks the `[timing]` keys; errors name the key and the value.
+fn validate_timing(
+    t: &TimingSpec,
+    ts_s: f64,
+    substep_s: f64,
+    controllers: usize,
+    invalid: &impl Fn(&str, String, &str) -> ScenarioError,
+) -> Result<(), ScenarioError> {
+    let ts_ms = ts_s * 1e3;
+    let divides = |a: f64, b: f64| {
+        let r = b / a;
+        (r - r.round()).abs() <= 1e-9 * r.max(1.0) && r.round() >= 1.0
+    };
+    let _ = substep_s;
+    if let Some(p) = t.plant_period_ms {
+        if !(p.is_finite() && p >= 0.1 && divides(p, ts_ms)) {
+            return Err(invalid(
+                "timing.plant_period_ms",
+                p.to_string(),
+                "expected a period of at least 0.1 ms that divides sample_time_s",
+            ));
+        }
+    }
+    if let Some(d) = t.disturbance_period_ms {
+        if !(d.is_finite() && d > 0.0 && divides(ts_ms, d)) {
+            return Err(invalid(
+                "timing.disturbance_period_ms",
+                d.to_string(),
+                "expected a positive multiple of sample_time_s",
+            ));
+        }
+    }
+    if let Some(d) = t.deadline_ms {
+        if !(d.is_finite() && d > 0.0 && d <= ts_ms + 1e-9) {
+            return Err(invalid(
+                "timing.deadline_ms",
+                d.to_string(),
+                "expected a deadline in (0, sample_time_s]",
+            ));
+        }
+    }
+    for (key, v, hi) in [
+        ("timing.spin_margin_us", t.spin_margin_us, ts_ms * 1e3),
+        ("timing.spin_max_us", t.spin_max_us, ts_ms * 1e3),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(invalid(
+                    key,
+                    v.to_string(),
+                    "expected 0 to one sample time in us",
+                ));
+            }
+        }
+    }
+    if let Some(w) = t.stress_workers {
+        if !(1..=64).contains(&w) {
+            return Err(invalid(
+                "timing.stress_workers",
+                w.to_string(),
+                "expected 1 to 64 threads",
+            ));
+        }
+    }
+    if t.deadline_policy == DeadlinePolicy::Failover && controllers < 2 {
+        return Err(invalid(
+            "timing.deadline_policy",
+            "\"failover\"".into(),
+            "expected a standby controller to fail over to (define a second [controllers.NAME])",
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -716,5 +845,39 @@ kd = 0.0
             .unwrap();
         assert_eq!(s.active_at(499), s.active);
         assert_eq!(s.active_at(500), other);
+    }
+
+    #[test]
+    fn realtime_timing_keys_have_defaults_and_are_validated() {
+        let s = parse(&format!("{MINIMAL}\n[timing]\nmode = \"realtime\"\n")).unwrap();
+        let t = s.rt_timing();
+        assert_eq!(t.ts_ns, 10_000_000);
+        assert_eq!(t.plant_period_ns, 1_000_000);
+        assert_eq!(t.disturbance_period_ns, 100_000_000);
+        assert_eq!(t.deadline_ns, t.ts_ns);
+        for (key, value) in [
+            ("plant_period_ms", "3.0"),
+            ("disturbance_period_ms", "15.0"),
+            ("deadline_ms", "20.0"),
+            ("spin_margin_us", "-1.0"),
+        ] {
+            let err = parse(&format!("{MINIMAL}\n[timing]\n{key} = {value}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(&format!("timing.{key}"))
+                    && err.contains(value.trim_end_matches(".0")),
+                "{err}"
+            );
+        }
+        let err = parse(&format!(
+            "{MINIMAL}\n[timing]\ndeadline_policy = \"failover\"\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("timing.deadline_policy") && err.contains("standby"),
+            "{err}"
+        );
     }
 }

@@ -35,6 +35,19 @@ impl Latency {
         self.0.saturating_record(ns.max(1));
     }
 
+    /// (lower edge us, upper edge us, count) of log-spaced bins (4 per octave) with samples.
+    pub fn histogram_us(&self) -> Vec<(f64, f64, u64)> {
+        let mut out = Vec::new();
+        for v in self.0.iter_log(500, 2f64.powf(0.25)) {
+            let n = v.count_since_last_iteration();
+            if n > 0 {
+                let hi = v.value_iterated_to() as f64 / 1000.0;
+                out.push((hi / 2f64.powf(0.25), hi, n));
+            }
+        }
+        out
+    }
+
     pub fn percentiles(&self) -> Percentiles {
         let h = &self.0;
         if h.is_empty() {
@@ -100,6 +113,9 @@ pub struct TimingReport {
     pub ecus: Vec<EcuReport>,
     /// Lockstep never misses a deadline: it has none.
     pub deadline_misses: u64,
+    /// Realtime runs: periods, jitter, misses, CPU use (see `rt_report`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<crate::rt_report::RealtimeReport>,
 }
 
 impl TimingReport {
@@ -118,6 +134,9 @@ impl TimingReport {
                 l.controller_to_plant.p50_us,
                 l.controller_to_plant.p99_us
             );
+        }
+        if let Some(rt) = &self.realtime {
+            line += &rt.summary();
         }
         line
     }

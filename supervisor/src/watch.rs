@@ -70,6 +70,8 @@ pub struct Watch {
     started: Instant,
     last_node_check: Instant,
     run: RunId,
+    /// Pids whose death the run survives (realtime controllers under a deadline policy).
+    tolerated: Vec<i32>,
 }
 
 impl Watch {
@@ -80,7 +82,38 @@ impl Watch {
             started,
             last_node_check: Instant::now(),
             run: run.clone(),
+            tolerated: Vec::new(),
         }
+    }
+
+    /// Accepts `f` if it is a controller's death, silence or dead node (the plant's deadline
+    /// policy handles a missing controller in realtime): it is not reported again, and a dead
+    /// node's resources are removed. Returns false (a fatal fault) for anything else.
+    pub fn tolerate(&mut self, f: &Fault) -> bool {
+        match f {
+            Fault::Died { pid, .. } | Fault::Silent { pid, .. } => {
+                let is_controller = self
+                    .procs
+                    .iter()
+                    .any(|p| p.pid == *pid && matches!(p.role, Role::Controller(_)));
+                if is_controller {
+                    self.tolerated.push(*pid);
+                }
+                is_controller
+            }
+            Fault::DeadNode { name } => {
+                let ok = name.contains("/controller/");
+                if ok {
+                    bus::port::cleanup_dead_nodes_of_run::<Ipc>(&self.run);
+                }
+                ok
+            }
+        }
+    }
+
+    /// True if `pid`'s death was tolerated.
+    pub fn is_tolerated(&self, pid: i32) -> bool {
+        self.tolerated.contains(&pid)
     }
 
     pub fn note(&mut self, hb: &Heartbeat) {
@@ -113,6 +146,10 @@ impl Watch {
     /// dead node of this run.
     pub fn check(&mut self) -> Option<Fault> {
         for p in &mut self.procs {
+            if self.tolerated.contains(&p.pid) {
+                p.try_reap();
+                continue;
+            }
             if p.try_reap() {
                 let (exit, at) = p.exit.expect("reaped");
                 return Some(Fault::Died {
@@ -124,6 +161,9 @@ impl Watch {
             }
         }
         for p in &self.procs {
+            if self.tolerated.contains(&p.pid) {
+                continue;
+            }
             if let Some(b) = self.beats.get(&p.role.id()) {
                 let silent_for = b.at.elapsed();
                 if b.state != ecu_state::DONE && silent_for > SILENCE {

@@ -1,0 +1,388 @@
+//! The realtime protocol: the per-ECU links and the loops that drive them on wall-clock time.
+//! The services and QoS are those of [`lockstep`](crate::lockstep); only who waits for what
+//! changes.
+//!
+//! With Ts the sample time, P the plant period and t_k = t0 + k Ts:
+//! * the **plant** ticks every P (one integration substep per tick). A command is applied from
+//!   the first tick after it arrives (transport latency becomes actuation delay, quantised to
+//!   P). At t_k it closes sample k-1 (deadline `t_{k-1} + deadline`, see
+//!   [`Arbiter`](crate::realtime::Arbiter)), publishes y(k) with the flags of sample k-1, wakes
+//!   the controllers, and polls briefly for the active command (so its arrival is stamped);
+//! * every **controller** answers y(k): the one whose command was applied last wakes
+//!   [`RtTiming::spin_margin_ns`] before t_k and polls (sleep-then-spin), standbys block;
+//! * the **disturbance** ECU publishes r(k) every Ts and d every
+//!   [`RtTiming::disturbance_period_ns`], each [`RtTiming::lead_ns`] before the instant it
+//!   belongs to; readers use the newest sample not later than their instant (zero-order hold).
+
+use crate::lockstep::{command_signal, Ecu, Role, Schedule, BUFFER, DATA_QOS, SEND_GIVE_UP};
+use crate::names::{signal, RunId};
+use crate::port::{BusError, Receiver, Result, Sender, WaitStrategy, Waker};
+use crate::realtime::{spin_receive, tighten_timer_slack, Applied, Arbiter, JitterStats};
+use crate::realtime::{PeriodicTimer, RtTiming};
+use crate::signals::*;
+use iceoryx2::prelude::{ipc, Service};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// What an ECU measured about its own timing, written next to its config at the end.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RtStats {
+    pub period_ns: u64,
+    pub jitter: JitterStats,
+    /// Steps whose active command missed its deadline (plant only).
+    pub deadline_misses: Vec<u64>,
+    /// (step, controller, u) of every command the plant refused.
+    pub rejected: Vec<(u64, u32, f64)>,
+    /// Samples for which a receiver's sleep-then-spin gave up and blocked.
+    pub blocked_waits: u64,
+    /// Plant only: d sent -> picked up by the plant (polled every plant tick).
+    pub disturbance_latency: JitterStats,
+}
+
+/// Keeps the samples of one stream and yields the newest one not later than an instant.
+/// Also measures sent -> received of every sample (the latency of a polled link).
+struct Newest<T> {
+    queue: VecDeque<T>,
+    current: Option<T>,
+    latency: JitterStats,
+}
+
+impl<T: Stamped> Newest<T> {
+    fn new() -> Self {
+        Self {
+            queue: VecDeque::new(),
+            current: None,
+            latency: JitterStats::default(),
+        }
+    }
+
+    fn at<S: Service>(
+        &mut self,
+        rx: &mut Receiver<S, T>,
+        not_after: impl Fn(&T) -> bool,
+    ) -> Result<Option<T>> {
+        while let Some(v) = rx.try_next()? {
+            let late = monotonic_ns().saturating_sub(v.sent_ns());
+            self.latency.record(late, u64::MAX);
+            self.queue.push_back(v);
+        }
+        while self.queue.front().is_some_and(&not_after) {
+            self.current = self.queue.pop_front();
+        }
+        Ok(self.current)
+    }
+}
+
+fn started_t0<S: Service>(ecu: &Ecu<S>) -> Result<u64> {
+    ecu.t0_ns()
+        .filter(|&t| t > 0)
+        .ok_or_else(|| BusError::Protocol("START of a realtime run carries no t0".into()))
+}
+
+/// The plant's model as the realtime loop sees it.
+pub trait RtPlant {
+    type Error: std::fmt::Display;
+    /// y(k) with the command in effect at t_k and the flags of sample k-1.
+    fn output(&mut self, step: u64, applied: &Applied, status: u32) -> PlantOutput;
+    /// Integrates one plant period with command `u_pct` and disturbance `d`.
+    fn substep(&mut self, u_pct: f64, d: &Disturbance) -> std::result::Result<(), Self::Error>;
+}
+
+/// The plant's side of a realtime run.
+pub struct RtPlantLink<S: Service = ipc::Service> {
+    pub ecu: Ecu<S>,
+    output: Sender<S, PlantOutput>,
+    commands: Vec<Receiver<S, Command>>,
+    disturbance: Receiver<S, Disturbance>,
+    wake_controllers: Vec<Waker<S>>,
+}
+
+impl<S: Service> RtPlantLink<S> {
+    pub fn open(run: &RunId, controllers: usize, wait: WaitStrategy) -> Result<Self> {
+        let ecu = Ecu::<S>::open(run, Role::Plant, wait)?;
+        let b = &ecu.bus;
+        Ok(Self {
+            output: b.sender(signal::PLANT_OUTPUT, &DATA_QOS, SEND_GIVE_UP)?,
+            commands: (0..controllers as u32)
+                .map(|i| b.receiver(&command_signal(i), &DATA_QOS, BUFFER, 0))
+                .collect::<Result<_>>()?,
+            disturbance: b.receiver(signal::DISTURBANCE, &DATA_QOS, BUFFER, 0)?,
+            wake_controllers: (0..controllers as u32)
+                .map(|i| b.waker(&Role::Controller(i).inbox()))
+                .collect::<Result<_>>()?,
+            ecu,
+        })
+    }
+
+    fn offer_all(&mut self, arb: &mut Arbiter) -> Result<()> {
+        for rx in &mut self.commands {
+            while let Some(c) = rx.try_next()? {
+                arb.offer(c, monotonic_ns())
+                    .map_err(|e| BusError::Protocol(e.to_string()))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs `steps` samples on wall-clock time; `schedule` holds the scenario's swaps, swaps
+    /// from run control are added as they arrive. Errors: bus, the model's, or the abort policy.
+    pub fn run<P: RtPlant>(
+        &mut self,
+        t: &RtTiming,
+        steps: u64,
+        mut schedule: Schedule,
+        plant: &mut P,
+    ) -> Result<RtStats> {
+        tighten_timer_slack();
+        let t0 = started_t0(&self.ecu)?;
+        let per = t.ts_ns / t.plant_period_ns;
+        let deadline_ticks = t.deadline_ns.div_ceil(t.plant_period_ns).clamp(1, per);
+        let mut timer = PeriodicTimer::new(t0, t.plant_period_ns);
+        let mut arb = Arbiter::new(
+            t.policy,
+            self.commands.len() as u32,
+            schedule.active_at(0) as u32,
+        );
+        let mut dist = Newest::new();
+        let mut d = Disturbance::default();
+        let mut user_swaps: Vec<u64> = Vec::new();
+        let mut stats = RtStats {
+            period_ns: t.plant_period_ns,
+            ..Default::default()
+        };
+        for j in 0..=steps * per {
+            timer.wait(j);
+            self.offer_all(&mut arb)?;
+            let (k, r) = (j / per, j % per);
+            if j >= deadline_ticks && (j - deadline_ticks) % per == 0 {
+                arb.deadline()
+                    .map_err(|e| BusError::Protocol(e.to_string()))?;
+            }
+            if r == 0 {
+                self.ecu.service(k)?;
+                for (at, to) in self.ecu.take_swaps() {
+                    // A swap asked for a past sample takes effect now, at this boundary.
+                    let at = at.max(k);
+                    schedule.add(at, to as usize);
+                    user_swaps.push(at);
+                }
+                let swap_to = (k > 0 && schedule.active_at(k) != schedule.active_at(k - 1))
+                    .then(|| schedule.active_at(k) as u32);
+                let status = arb.begin(k, swap_to, user_swaps.contains(&k));
+                let last = k == steps;
+                let flags = status | if last { plant_status::FINAL } else { 0 };
+                let y = plant.output(k, &arb.applied, flags);
+                self.output.send(y)?;
+                for w in &self.wake_controllers {
+                    w.wake()?;
+                }
+                if last {
+                    break;
+                }
+            }
+            // The command in effect over this tick is the one known at its start.
+            let u_pct = arb.applied.u_pct;
+            if r == 0 && !arb.in_safe_stop() {
+                // Stamp the active command's arrival: poll briefly (it is due within microseconds).
+                let due = monotonic_ns();
+                let got = spin_receive(due, 0, t.spin_max_ns, || -> Result<Option<()>> {
+                    self.offer_all(&mut arb)?;
+                    Ok(arb.decided().then_some(()))
+                })?;
+                stats.blocked_waits += u64::from(got.is_none());
+            }
+            let since_t0 = j * t.plant_period_ns;
+            if let Some(v) = dist.at(&mut self.disturbance, |x: &Disturbance| {
+                x.step * t.disturbance_period_ns <= since_t0
+            })? {
+                d = v;
+            }
+            plant
+                .substep(u_pct, &d)
+                .map_err(|e| BusError::Protocol(format!("plant at step {k}: {e}")))?;
+        }
+        stats.jitter = timer.jitter;
+        stats.disturbance_latency = dist.latency;
+        stats.deadline_misses = arb.misses.clone();
+        stats.rejected = arb
+            .rejected
+            .iter()
+            .map(|r| (r.step, r.controller, r.u_pct))
+            .collect();
+        Ok(stats)
+    }
+}
+
+/// A controller's side of a realtime run.
+pub struct RtControllerLink<S: Service = ipc::Service> {
+    pub ecu: Ecu<S>,
+    index: u32,
+    timing: RtTiming,
+    output: Sender<S, Command>,
+    plant: Receiver<S, PlantOutput>,
+    reference: Receiver<S, Reference>,
+    disturbance: Receiver<S, Disturbance>,
+    refs: Newest<Reference>,
+    dists: Newest<Disturbance>,
+    spin: bool,
+    pub stats: RtStats,
+}
+
+impl<S: Service> RtControllerLink<S> {
+    pub fn open(run: &RunId, index: u32, timing: RtTiming, wait: WaitStrategy) -> Result<Self> {
+        let ecu = Ecu::<S>::open(run, Role::Controller(index), wait)?;
+        let b = &ecu.bus;
+        Ok(Self {
+            output: b.sender(&command_signal(index), &DATA_QOS, SEND_GIVE_UP)?,
+            plant: b.receiver(signal::PLANT_OUTPUT, &DATA_QOS, BUFFER, 0)?,
+            reference: b.receiver(signal::REFERENCE, &DATA_QOS, BUFFER, 0)?,
+            disturbance: b.receiver(signal::DISTURBANCE, &DATA_QOS, BUFFER, 0)?,
+            refs: Newest::new(),
+            dists: Newest::new(),
+            spin: true,
+            stats: RtStats {
+                period_ns: timing.ts_ns,
+                ..Default::default()
+            },
+            index,
+            timing,
+            ecu,
+        })
+    }
+
+    /// The inputs of the next sample (newest r and d not later than it), `None` after the
+    /// plant's final output.
+    pub fn next_step(&mut self) -> Result<Option<crate::lockstep::ControllerStepInput>> {
+        tighten_timer_slack();
+        let t0 = started_t0(&self.ecu)?;
+        let k = self.plant.expected();
+        let due = t0 + k * self.timing.ts_ns;
+        let plant = &mut self.plant;
+        let mut poll = || plant.try_next().map(|p| p.map(|p| (p, monotonic_ns())));
+        let (margin, spin_max) = if self.spin {
+            (self.timing.spin_margin_ns, self.timing.spin_max_ns)
+        } else {
+            (0, 0)
+        };
+        let first = spin_receive(due, margin, spin_max, &mut poll)?;
+        if let Some((_, late)) = first {
+            self.stats
+                .jitter
+                .record(late.saturating_sub(due), self.timing.ts_ns);
+        }
+        let (y, recv_ns) = match first {
+            Some(v) => v,
+            None => {
+                self.stats.blocked_waits += 1;
+                let plant = &mut self.plant;
+                self.ecu
+                    .wait_for(|| plant.try_next().map(|p| p.map(|p| (p, monotonic_ns()))))?
+            }
+        };
+        if y.status & plant_status::FINAL != 0 {
+            return Ok(None);
+        }
+        // The controller whose command was applied last spins; standbys block.
+        self.spin = y.applied_controller == self.index || y.applied_controller == NO_CONTROLLER;
+        let t = self.timing;
+        let ref_at = |r: &Reference| r.step <= k;
+        let dist_at = |d: &Disturbance| d.step * t.disturbance_period_ns <= k * t.ts_ns;
+        let (refs, reference) = (&mut self.refs, &mut self.reference);
+        let (dists, disturbance) = (&mut self.dists, &mut self.disturbance);
+        let mut r = refs.at(reference, ref_at)?;
+        let mut d = dists.at(disturbance, dist_at)?;
+        if r.is_none() || d.is_none() {
+            // Only before the first reference and disturbance ever arrive.
+            (r, d) = self.ecu.wait_for(|| {
+                Ok(
+                    match (refs.at(reference, ref_at)?, dists.at(disturbance, dist_at)?) {
+                        (Some(r), Some(d)) => Some((Some(r), Some(d))),
+                        _ => None,
+                    },
+                )
+            })?;
+        }
+        Ok(Some(crate::lockstep::ControllerStepInput {
+            plant: y,
+            recv_ns,
+            reference: r.expect("waited for"),
+            disturbance: d.expect("waited for"),
+        }))
+    }
+
+    /// Sends u(k) (the plant polls; no wake-up on the fast path).
+    pub fn send(
+        &mut self,
+        input: &crate::lockstep::ControllerStepInput,
+        mut cmd: Command,
+    ) -> Result<()> {
+        cmd.step = input.plant.step;
+        cmd.controller = self.index;
+        cmd.input_recv_ns = input.recv_ns;
+        self.output.send(cmd)?;
+        self.ecu.service(cmd.step)
+    }
+}
+
+/// The disturbance ECU's side of a realtime run.
+pub struct RtDisturbanceLink<S: Service = ipc::Service> {
+    pub ecu: Ecu<S>,
+    reference: Sender<S, Reference>,
+    disturbance: Sender<S, Disturbance>,
+}
+
+impl<S: Service> RtDisturbanceLink<S> {
+    pub fn open(run: &RunId, wait: WaitStrategy) -> Result<Self> {
+        let ecu = Ecu::<S>::open(run, Role::Disturbance, wait)?;
+        let b = &ecu.bus;
+        Ok(Self {
+            reference: b.sender(signal::REFERENCE, &DATA_QOS, SEND_GIVE_UP)?,
+            disturbance: b.sender(signal::DISTURBANCE, &DATA_QOS, SEND_GIVE_UP)?,
+            ecu,
+        })
+    }
+
+    /// Publishes r(k) for k < `steps` every Ts and d(m) every disturbance period, each
+    /// [`RtTiming::lead_ns`] early; `sample(t_s)` gives (r, d) at an instant.
+    pub fn run(
+        &mut self,
+        t: &RtTiming,
+        steps: u64,
+        mut sample: impl FnMut(f64) -> (Reference, Disturbance),
+    ) -> Result<RtStats> {
+        tighten_timer_slack();
+        let t0 = started_t0(&self.ecu)?;
+        let mut timer = PeriodicTimer::new(t0 - t.lead_ns(), t.ts_ns);
+        let every = (t.disturbance_period_ns / t.ts_ns).max(1);
+        for k in 0..steps {
+            timer.wait(k);
+            let t_s = (k * t.ts_ns) as f64 * 1e-9;
+            let (mut r, mut d) = sample(t_s);
+            r.step = k;
+            self.reference.send(r)?;
+            if k % every == 0 {
+                d.step = k / every;
+                self.disturbance.send(d)?;
+            }
+            self.ecu.service(k)?;
+        }
+        Ok(RtStats {
+            period_ns: t.ts_ns,
+            jitter: timer.jitter,
+            ..Default::default()
+        })
+    }
+}
+
+/// Writes an ECU's [`RtStats`] next to its config (`<config>.stats.json`).
+pub fn write_stats(config: &std::path::Path, stats: &RtStats) -> std::io::Result<()> {
+    let text = serde_json::to_string(stats).map_err(std::io::Error::other)?;
+    std::fs::write(stats_path(config), text)
+}
+
+/// Where [`write_stats`] puts an ECU's statistics.
+pub fn stats_path(config: &std::path::Path) -> std::path::PathBuf {
+    let mut p = config.as_os_str().to_owned();
+    p.push(".stats.json");
+    p.into()
+}
