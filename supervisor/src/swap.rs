@@ -116,6 +116,9 @@ pub fn swap(run: &str, name: &str) -> Result<SwapRequest, SwapError> {
         active_controller: to as u32,
         ..Default::default()
     })?;
+    // Keep the publisher (which owns the sample's memory) until the plant has read it.
+    bus::realtime::sleep_until(reg.t0_ns + (step + 2) * reg.ts_ns);
+    drop(control);
     Ok(SwapRequest {
         step,
         to: to as u32,
