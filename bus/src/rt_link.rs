@@ -154,7 +154,7 @@ impl<S: Service> RtPlantLink<S> {
             timer.wait(j);
             self.offer_all(&mut arb)?;
             let (k, r) = (j / per, j % per);
-            if j >= deadline_ticks && (j - deadline_ticks) % per == 0 {
+            if j >= deadline_ticks && (j - deadline_ticks).is_multiple_of(per) {
                 arb.deadline()
                     .map_err(|e| BusError::Protocol(e.to_string()))?;
             }
@@ -360,7 +360,7 @@ impl<S: Service> RtDisturbanceLink<S> {
             let (mut r, mut d) = sample(t_s);
             r.step = k;
             self.reference.send(r)?;
-            if k % every == 0 {
+            if k.is_multiple_of(every) {
                 d.step = k / every;
                 self.disturbance.send(d)?;
             }
