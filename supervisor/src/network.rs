@@ -252,6 +252,14 @@ pub fn run(
     rec: &mut Recorder,
 ) -> Result<TimingReport, NetworkError> {
     let realtime = sc.timing.mode == TimeMode::Realtime;
+    if realtime
+        && !(sc.links.controller_to_plant.is_ideal() && sc.links.plant_to_controller.is_ideal())
+    {
+        tracing::warn!(
+            "{}: simulated link faults apply in lockstep only; a realtime run has real latency",
+            sc.file.display()
+        );
+    }
     let dir = RunDir(crate::swap::run_dir(&opts.run_id));
     std::fs::create_dir_all(&dir.0)?;
     let plan = plan(sc, opts, &dir.0)?;
