@@ -6,8 +6,9 @@
 //! * the **plant** ticks every P (one integration substep per tick). A command is applied from
 //!   the first tick after it arrives (transport latency becomes actuation delay, quantised to
 //!   P). At t_k it closes sample k-1 (deadline `t_{k-1} + deadline`, see
-//!   [`Arbiter`](crate::realtime::Arbiter)), publishes y(k) with the flags of sample k-1, wakes
-//!   the controllers, and polls briefly for the active command (so its arrival is stamped);
+//!   [`Arbiter`](crate::realtime::Arbiter)), publishes y(k) with the flags of sample k-1, polls
+//!   briefly for the active command (so its arrival is stamped), then wakes the controllers
+//!   that block (standbys);
 //! * every **controller** answers y(k): the one whose command was applied last wakes
 //!   [`RtTiming::spin_margin_ns`] before t_k and polls (sleep-then-spin), standbys block;
 //! * the **disturbance** ECU publishes r(k) every Ts and d every
@@ -114,6 +115,18 @@ impl<S: Service> RtPlantLink<S> {
         })
     }
 
+    fn wake_all(&self) -> Result<()> {
+        self.wake_controllers.iter().try_for_each(|w| w.wake())
+    }
+
+    fn wake_standbys(&self, active: u32) -> Result<()> {
+        self.wake_controllers
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i as u32 != active)
+            .try_for_each(|(_, w)| w.wake())
+    }
+
     fn offer_all(&mut self, arb: &mut Arbiter) -> Result<()> {
         for rx in &mut self.commands {
             while let Some(c) = rx.try_next()? {
@@ -173,23 +186,33 @@ impl<S: Service> RtPlantLink<S> {
                 let flags = status | if last { plant_status::FINAL } else { 0 };
                 let y = plant.output(k, &arb.applied, flags);
                 self.output.send(y)?;
-                for w in &self.wake_controllers {
-                    w.wake()?;
-                }
                 if last {
+                    self.wake_all()?;
                     break;
+                }
+                // The active controller polls for y(k); if it gave up (a late plant tick), it
+                // blocks and needs this wake-up at once.
+                if let Some(w) = self.wake_controllers.get(arb.active() as usize) {
+                    w.wake()?;
                 }
             }
             // The command in effect over this tick is the one known at its start.
             let u_pct = arb.applied.u_pct;
-            if r == 0 && !arb.in_safe_stop() {
-                // Stamp the active command's arrival: poll briefly (it is due within microseconds).
-                let due = monotonic_ns();
-                let got = spin_receive(due, 0, t.spin_max_ns, || -> Result<Option<()>> {
-                    self.offer_all(&mut arb)?;
-                    Ok(arb.decided().then_some(()))
-                })?;
-                stats.blocked_waits += u64::from(got.is_none());
+            if r == 0 {
+                if !arb.in_safe_stop() {
+                    // Stamp the active command's arrival: the active controller is polling for
+                    // y(k), so its answer is due within microseconds.
+                    let due = monotonic_ns();
+                    let got = spin_receive(due, 0, t.spin_max_ns, || -> Result<Option<()>> {
+                        self.offer_all(&mut arb)?;
+                        Ok(arb.decided().then_some(()))
+                    })?;
+                    stats.blocked_waits += u64::from(got.is_none());
+                }
+                // Only now wake the standby controllers: woken earlier they would
+                // preempt the active one or delay the plant (measured: p99 380 us instead of
+                // tens of us on 2 CPUs).
+                self.wake_standbys(arb.active())?;
             }
             let since_t0 = j * t.plant_period_ns;
             if let Some(v) = dist.at(&mut self.disturbance, |x: &Disturbance| {

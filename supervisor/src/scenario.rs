@@ -120,7 +120,7 @@ pub struct TimingSpec {
     pub deadline_ms: Option<f64>,
     /// Receivers wake this long before a sample is due, then poll (default 50 us).
     pub spin_margin_us: Option<f64>,
-    /// Longest poll after the due time before a receiver blocks (default 300 us).
+    /// Longest poll after the due time before a receiver blocks (default 1000 us).
     pub spin_max_us: Option<f64>,
     /// Run a bounded CPU load (`supervisor::stress`) during the run.
     pub stress: bool,
@@ -130,7 +130,7 @@ pub struct TimingSpec {
 
 pub const DEFAULT_DISTURBANCE_PERIOD_MS: f64 = 100.0;
 pub const DEFAULT_SPIN_MARGIN_US: f64 = 50.0;
-pub const DEFAULT_SPIN_MAX_US: f64 = 300.0;
+pub const DEFAULT_SPIN_MAX_US: f64 = 1000.0;
 
 impl From<DeadlinePolicy> for bus::realtime::Policy {
     fn from(p: DeadlinePolicy) -> Self {
