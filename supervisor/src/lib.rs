@@ -3,6 +3,7 @@
 
 pub mod bench_lockstep;
 pub mod collect;
+pub mod inject;
 pub mod launch;
 pub mod network;
 pub mod paper;

@@ -6,6 +6,7 @@
 //! millisecond; a full buffer blocks the publisher (backpressure), so no sample is ever lost.
 
 use crate::collect::{CollectError, Collector};
+use crate::inject::Injector;
 use crate::launch::{self, EcuCommand, EcuProcess, LaunchError};
 use crate::record::Recorder;
 use crate::scenario::Scenario;
@@ -274,7 +275,17 @@ pub fn run(
     let mut watch = Watch::new(&opts.run_id, procs, started);
     let ideal = sc.links.controller_to_plant.is_ideal();
     let mut col = Collector::new(sc.ts_s, sc.steps, sc.controllers.len(), ideal);
-    let result = supervise(sc, opts, rec, &mut ports, &mut watch, &mut col, started);
+    let mut injector = Injector::new(sc);
+    let result = supervise(
+        sc,
+        opts,
+        rec,
+        &mut ports,
+        &mut watch,
+        &mut col,
+        &mut injector,
+    );
+    injector.resume_all(&watch);
     shutdown(&ports, &mut watch.procs);
     drop(ports);
     cleanup(&opts.run_id);
@@ -301,8 +312,9 @@ fn supervise(
     ports: &mut Ports,
     watch: &mut Watch,
     col: &mut Collector,
-    started: Instant,
+    injector: &mut Injector,
 ) -> Result<f64, NetworkError> {
+    let started = watch.started();
     let tick = Duration::from_millis(5);
     let fault = |f: Fault, col: &Collector| NetworkError::Fault {
         t_s: col.recorded() as f64 * sc.ts_s,
@@ -343,6 +355,7 @@ fn supervise(
         if col.finished() {
             break;
         }
+        injector.poll(col.recorded(), watch, rec)?;
         if let Some(f) = watch.check() {
             // Record what the others had already sent, then report.
             let _ = ports.drain(col, watch);

@@ -70,6 +70,8 @@ pub struct Watch {
     started: Instant,
     last_node_check: Instant,
     run: RunId,
+    /// ECUs whose silence is expected until the given time (an injected stall).
+    excused: HashMap<u32, Instant>,
 }
 
 impl Watch {
@@ -80,6 +82,7 @@ impl Watch {
             started,
             last_node_check: Instant::now(),
             run: run.clone(),
+            excused: HashMap::new(),
         }
     }
 
@@ -91,6 +94,16 @@ impl Watch {
                 state: hb.state,
             },
         );
+    }
+
+    /// When the run's processes were started.
+    pub fn started(&self) -> Instant {
+        self.started
+    }
+
+    /// Expects no heartbeat from `role` until `until`; silence is counted from then on.
+    pub fn excuse(&mut self, role: Role, until: Instant) {
+        self.excused.insert(role.id(), until);
     }
 
     /// Labels of the ECUs that have not announced READY yet.
@@ -125,7 +138,11 @@ impl Watch {
         }
         for p in &self.procs {
             if let Some(b) = self.beats.get(&p.role.id()) {
-                let silent_for = b.at.elapsed();
+                let since = match self.excused.get(&p.role.id()) {
+                    Some(&until) => b.at.max(until),
+                    None => b.at,
+                };
+                let silent_for = Instant::now().saturating_duration_since(since);
                 if b.state != ecu_state::DONE && silent_for > SILENCE {
                     return Some(Fault::Silent {
                         label: p.label.clone(),
