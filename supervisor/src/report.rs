@@ -129,8 +129,10 @@ pub fn write_svg(path: &Path, panels: &[Panel]) -> Result<(), PlotError> {
             .map_err(|e| err(&e))?;
         for (i, (s, pts)) in panel.series.iter().zip(decimated).enumerate() {
             let color = PALETTE[i % PALETTE.len()];
+            // Few points are measurements (a sweep): mark them; many are a time series.
+            let marker = if pts.len() <= 64 { 3 } else { 0 };
             chart
-                .draw_series(LineSeries::new(pts, color.stroke_width(1)))
+                .draw_series(LineSeries::new(pts, color.stroke_width(1)).point_size(marker))
                 .map_err(|e| err(&e))?
                 .label(s.name.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));

@@ -299,6 +299,12 @@ impl SweepReport {
                     series(&|p| Some(p.mse)),
                 ),
                 Panel::new(
+                    &format!("{}: MSE relative to no delay", self.scenario),
+                    "controller-to-plant delay [ms]",
+                    "MSE / MSE(0)",
+                    series(&|p| Some(p.mse_ratio)),
+                ),
+                Panel::new(
                     &format!("{}: overshoot against actuation delay", self.scenario),
                     "controller-to-plant delay [ms]",
                     overshoot_label,
