@@ -124,7 +124,11 @@ fn a_stalled_ecu_only_slows_a_lockstep_run_down() {
     let net = dir.path().join("net");
     let inproc = dir.path().join("inproc");
     run_ok(&sc, &net, &["--run-id", &run_id("stall")]);
-    run_ok(&sc, &inproc, &["--in-process"]);
+    // The same scenario without its process faults, in one process (which cannot stall ECUs).
+    let plain_dir = dir.path().join("plain");
+    std::fs::create_dir_all(&plain_dir).unwrap();
+    let plain = long_step_with(&plain_dir, "");
+    run_ok(&plain, &inproc, &["--in-process"]);
     assert_eq!(
         trace(&net),
         trace(&inproc),

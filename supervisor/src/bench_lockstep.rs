@@ -48,14 +48,9 @@ impl std::fmt::Display for Setting {
 }
 
 fn set_self_affinity(cpus: &[usize]) {
-    // SAFETY: plain data set, then a syscall on this thread.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for &c in cpus {
-            libc::CPU_SET(c, &mut set);
-        }
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-    }
+    let set = crate::launch::cpu_set(cpus);
+    // SAFETY: a syscall on this thread with a set we own.
+    unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
 }
 
 /// One measurement.

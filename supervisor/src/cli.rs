@@ -126,11 +126,16 @@ enum BenchTarget {
 }
 
 pub fn main() -> ExitCode {
+    use std::io::IsTerminal;
+    // Like any Unix filter: `supervisor run ... | head` ends quietly instead of panicking.
+    // SAFETY: restoring the default disposition of a signal before any thread starts.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("COSIM_LOG")
                 .unwrap_or_else(|_| "warn".into()),
         )
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
@@ -151,10 +156,31 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            eprintln!("error: {}", error_chain(&e));
+            let interrupted = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<supervisor::network::NetworkError>(),
+                    Some(supervisor::network::NetworkError::Interrupted)
+                )
+            });
+            // 128 + SIGINT, as a shell reports an interrupted command.
+            ExitCode::from(if interrupted { 130 } else { 1 })
         }
     }
+}
+
+/// The error and its causes, each said once: typed errors often already include their
+/// source's message, which anyhow's chain would repeat.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
 }
 
 fn load(path: &Path, controller: Option<&str>) -> Result<Scenario> {
@@ -169,6 +195,19 @@ fn run(args: RunArgs) -> Result<()> {
     let sc = load(&args.scenario, args.controller.as_deref())?;
     if !args.in_process {
         return run_network(&args, &sc);
+    }
+    // What needs ECU processes cannot be honoured in one process: say so rather than ignore it.
+    if !sc.process_faults.is_empty() {
+        anyhow::bail!(
+            "{}: [[faults]] of kind kill or stall act on ECU processes; run without --in-process",
+            sc.file.display()
+        );
+    }
+    if sc.timing.mode != supervisor::scenario::TimeMode::Lockstep {
+        anyhow::bail!(
+            "{}: timing.mode = \"realtime\" runs ECUs on wall-clock periods; run without --in-process",
+            sc.file.display()
+        );
     }
     let started = Instant::now();
     let mut rec = Recorder::create(&args.out, &sc)
@@ -253,10 +292,16 @@ fn pin(s: &str) -> Result<Option<usize>> {
     Ok(match s {
         "auto" => supervisor::launch::pick_cpu(std::process::id()),
         "none" => None,
-        n => Some(
-            n.parse()
-                .with_context(|| format!("--pin `{n}`: expected auto, none or a CPU number"))?,
-        ),
+        n => {
+            let cpu: usize = n
+                .parse()
+                .with_context(|| format!("--pin `{n}`: expected auto, none or a CPU number"))?;
+            let allowed = supervisor::launch::allowed_cpus();
+            if !allowed.contains(&cpu) {
+                anyhow::bail!("--pin `{n}`: this process may only run on CPUs {allowed:?}");
+            }
+            Some(cpu)
+        }
     })
 }
 

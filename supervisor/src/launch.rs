@@ -102,8 +102,11 @@ pub fn spawn(
     if let Ok(fd) = std::os::fd::AsFd::as_fd(&std::io::stderr()).try_clone_to_owned() {
         c.stdout(Stdio::from(fd));
     }
+    // Its own process group: stopping the ECU stops whatever it started too (a shell wrapper,
+    // `uv run ...`), and a Ctrl-C in the terminal reaches only the supervisor, which stops it.
+    c.process_group(0);
     let parent = std::process::id() as libc::pid_t;
-    let affinity = cpu.map(cpu_set);
+    let affinity = cpu.map(|c| cpu_set(&[c]));
     // SAFETY: the closure only makes system calls (prctl, sched_setaffinity, getppid, _exit).
     unsafe {
         c.pre_exec(move || {
@@ -144,11 +147,16 @@ pub fn spawn(
     })
 }
 
-fn cpu_set(cpu: usize) -> libc::cpu_set_t {
-    // SAFETY: cpu_set_t is plain data; CPU_SET writes one bit of it.
+/// The CPU set of `cpus`; numbers beyond what a `cpu_set_t` holds are left out (CPU_SET would
+/// index out of bounds).
+pub fn cpu_set(cpus: &[usize]) -> libc::cpu_set_t {
+    let capacity = 8 * std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: cpu_set_t is plain data; CPU_SET writes one bit of it, within bounds.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu, &mut set);
+        for &cpu in cpus.iter().filter(|&&c| c < capacity) {
+            libc::CPU_SET(cpu, &mut set);
+        }
         set
     }
 }
@@ -199,10 +207,12 @@ impl EcuProcess {
         true
     }
 
+    /// Sends `sig` to the ECU's process group (the ECU and anything it started).
     pub fn signal(&self, sig: i32) {
         if self.exit.is_none() {
-            // SAFETY: kill on our own unreaped child (its pid cannot have been reused).
-            unsafe { libc::kill(self.pid, sig) };
+            // SAFETY: kill on the group of our own unreaped child (its pid, which is also the
+            // group id, cannot have been reused).
+            unsafe { libc::kill(-self.pid, sig) };
         }
     }
 }
@@ -225,5 +235,8 @@ pub fn stop_all(procs: &mut [EcuProcess], grace: Duration) {
         while !p.try_reap() {
             std::thread::sleep(Duration::from_millis(1));
         }
+        // Whatever the ECU started may outlive it in its group: end that too.
+        // SAFETY: kill on a process group id that was our child's; ESRCH when empty.
+        unsafe { libc::kill(-p.pid, libc::SIGKILL) };
     }
 }

@@ -19,6 +19,9 @@ use bus::{run_control, BusError, Ipc, RunControl, RunId, WaitStrategy};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// Subdirectory of `--out` holding the config each ECU was started with.
+pub const ECU_CONFIG_DIR: &str = "ecu-config";
+
 /// How the supervisor runs a network.
 #[derive(Debug, Clone)]
 pub struct NetworkOptions {
@@ -44,7 +47,9 @@ pub enum NetworkError {
     Io(#[from] std::io::Error),
     #[error("{0}")]
     Config(String),
-    #[error("{fault}; recorded {recorded} of {steps} steps (t = {t_s} s); stopped the other ECUs")]
+    #[error(
+        "{fault}; recorded {recorded} of {steps} steps (t = {t_s:.2} s); stopped the other ECUs"
+    )]
     Fault {
         fault: Fault,
         recorded: u64,
@@ -61,15 +66,6 @@ pub enum NetworkError {
     },
     #[error("interrupted (SIGINT/SIGTERM)")]
     Interrupted,
-}
-
-/// A directory for the ECU configs of one run, removed on drop.
-struct RunDir(PathBuf);
-
-impl Drop for RunDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 fn write_config(
@@ -247,9 +243,24 @@ pub fn run(
             sc.file.display()
         );
     }
-    let dir = RunDir(std::env::temp_dir().join(format!("cosim-{}", opts.run_id)));
-    std::fs::create_dir_all(&dir.0)?;
-    let plan = plan(sc, opts, &dir.0)?;
+    // The ECU configs live in the output directory, beside the results they produced: a record
+    // of what each ECU was started with, and nothing in /tmp to leak when the supervisor is killed.
+    let config_dir = rec.dir().join(ECU_CONFIG_DIR);
+    match std::fs::remove_dir_all(&config_dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e.into()),
+        _ => {}
+    }
+    std::fs::create_dir_all(&config_dir)?;
+    if let Some(user) = bus::port::nodes_of_run::<Ipc>(&opts.run_id)
+        .into_iter()
+        .find(|(_, alive)| *alive)
+    {
+        return Err(NetworkError::Config(format!(
+            "run id `{}` is in use by a running network (iceoryx2 node `{}`); choose another --run-id",
+            opts.run_id, user.0
+        )));
+    }
+    let plan = plan(sc, opts, &config_dir)?;
     let mut ports = Ports::open(&opts.run_id, sc.controllers.len())?;
     let started = Instant::now();
     let mut procs: Vec<EcuProcess> = Vec::new();

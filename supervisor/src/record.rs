@@ -170,6 +170,7 @@ impl Recorder {
             }
         }
         write_json(&dir.join("scenario.json"), sc)?;
+        write_status(dir, false, None)?;
         let mut trace = BufWriter::with_capacity(1 << 16, File::create(dir.join("trace.csv"))?);
         writeln!(trace, "{TRACE_HEADER}")?;
         Ok(Self {
@@ -279,9 +280,24 @@ fn write_status(dir: &Path, complete: bool, error: Option<&str>) -> std::io::Res
     #[derive(Serialize)]
     struct Status<'a> {
         complete: bool,
+        /// `running` while the run goes (and if its supervisor was killed), then `complete` or
+        /// `failed`.
+        state: &'a str,
         error: Option<&'a str>,
     }
-    write_json(&dir.join("status.json"), &Status { complete, error })
+    let state = match (complete, error) {
+        (true, _) => "complete",
+        (false, Some(_)) => "failed",
+        (false, None) => "running",
+    };
+    write_json(
+        &dir.join("status.json"),
+        &Status {
+            complete,
+            state,
+            error,
+        },
+    )
 }
 
 /// Writes JSON through a temporary file and a rename, so a reader never sees half a file.

@@ -240,10 +240,17 @@ impl SweepReport {
             "\n| controller | tolerated delay (MSE within {:.0} %) | breakdown (MSE > 10x) |\n|---|---:|---:|",
             self.tolerance * 100.0
         );
+        let largest = self.points.iter().map(|p| p.delay_ms).fold(0.0, f64::max);
         for t in &self.summary {
+            // Tolerating the largest delay swept only bounds the tolerance from below.
+            let at_least = if t.tolerated_delay_ms == largest {
+                ">= "
+            } else {
+                ""
+            };
             let _ = writeln!(
                 md,
-                "| {} | {} ms | {} |",
+                "| {} | {at_least}{} ms | {} |",
                 t.controller,
                 t.tolerated_delay_ms,
                 t.breakdown_delay_ms
