@@ -115,8 +115,8 @@ impl BaselineSpec {
     pub fn gains(&self) -> Result<PidGains, ControllerError> {
         let fit = self.fit.ok_or_else(|| ControllerError::Param {
             field: "fit".into(),
-            value: format!("(missing; model = {:?})", self.model),
-            expected: "an FOPDT model inline or a `model` file",
+            value: "(missing)".into(),
+            expected: "`model = \"gains/fopdt.json\"` (a plant fit written by `identify`) or an inline `fit`",
         })?;
         fit.validate("fit.")?;
         if let Some(tc) = self.tau_c_s {

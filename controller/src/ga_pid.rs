@@ -64,12 +64,8 @@ impl GaPid {
             (None, None) => {
                 return Err(ControllerError::Param {
                     field: "gains".into(),
-                    value: format!(
-                        "{:?} (table = {:?})",
-                        spec.gains.as_deref().unwrap_or("(missing)"),
-                        spec.table.as_deref().unwrap_or("(missing)")
-                    ),
-                    expected: "a GA result file (`gains = \"gains/sc2.json\"`) or a gain table (`table = \"gain-table.json\"`), loaded",
+                    value: "(missing, and no `table` either)".into(),
+                    expected: "a GA result file (`gains = \"gains/sc2.json\"`) or a gain table (`table = \"gain-table.json\"`)",
                 })
             }
         };

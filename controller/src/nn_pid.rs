@@ -48,31 +48,28 @@ pub const INPUTS: usize = 4;
 /// Input normalisations of the table above: e, de/dt, d2e/dt2, u.
 pub const INPUT_SCALE: [f64; INPUTS] = [5.0, 2.0, 200.0, 100.0];
 
-/// `[controllers.NAME] kind = "nn-pid"`.
+/// `[controllers.NAME] kind = "nn-pid"`. Every field is optional: what is left out takes the
+/// value of [`crate::default_nn_pid`] (the paper's h = 10, lr = 0.01, and the documented gains).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct NnPidSpec {
     /// Hidden units h.
     pub hidden: usize,
     /// Learning rate lr (eta of eq 19).
     pub learning_rate: f64,
     /// Seed of the initial weights.
-    #[serde(default)]
     pub seed: u64,
     /// Half-width of the uniform initial weights.
-    #[serde(default = "default_init_weight")]
     pub init_weight: f64,
     /// Gains at the start (the output biases are set to give them at zero input).
     pub initial: PidGains,
     /// Gain added per unit of output o_j: K_j = gain_min_j + gain_range_j o_j.
     pub gain_range: PidGains,
-    /// Floor of the gains (the output at o_j = 0); default 0 (the paper's plain ReLU). A floor
-    /// on Ki keeps integral action: with Ki = 0 a velocity-form PID holds u constant under a
-    /// constant error, so u(k) - u(k-1) = 0, the sign Jacobian is 0 and learning stops for good.
-    #[serde(default)]
+    /// Floor of the gains (the output at o_j = 0); 0 is the paper's plain ReLU. A floor on Ki
+    /// keeps integral action: with Ki = 0 a velocity-form PID holds u constant under a constant
+    /// error, so u(k) - u(k-1) = 0, the sign Jacobian is 0 and learning stops for good.
     pub gain_min: PidGains,
     /// How dy/du is approximated.
-    #[serde(default)]
     pub jacobian: Jacobian,
 }
 
@@ -88,8 +85,10 @@ pub enum Jacobian {
     Positive,
 }
 
-fn default_init_weight() -> f64 {
-    0.5
+impl Default for NnPidSpec {
+    fn default() -> Self {
+        crate::default_nn_pid()
+    }
 }
 
 impl NnPidSpec {
