@@ -266,8 +266,8 @@ impl Scenario {
         if (ratio - ratio.round()).abs() > 1e-9 * ratio {
             return Err(invalid(
                 "plant.substep_s",
-                substep_s.to_string(),
-                "expected a substep that divides sample_time_s",
+                format!("{substep_s} (default 0.001)"),
+                &format!("expected a substep that divides sample_time_s = {ts_s}: change one of them"),
             ));
         }
 
