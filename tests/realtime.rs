@@ -263,9 +263,9 @@ fn a_nan_sending_controller_is_rejected_and_the_standby_takes_over() {
     let ev = events(&out);
     let rejected = of_kind(&ev, "fault");
     assert!(
-        rejected
-            .iter()
-            .any(|e| e["step"] == 150 && e["what"].as_str().unwrap().contains("rejected")),
+        rejected.iter().any(|e| e["step"] == 150
+            && e["ecu"] == "controller \"a\""
+            && e["what"].as_str().unwrap().contains("rejected")),
         "{ev:?}"
     );
     let swap = of_kind(&ev, "swap");

@@ -257,6 +257,8 @@ pub struct Arbiter {
     pending: Vec<Option<(Command, u64)>>,
     pub applied: Applied,
     safe_stop: bool,
+    /// A failover already happened in the open sample.
+    failed_over: bool,
     status: u32,
     pub rejected: Vec<Rejected>,
     pub misses: Vec<u64>,
@@ -282,6 +284,7 @@ impl Arbiter {
                 recv_ns: 0,
             },
             safe_stop: false,
+            failed_over: false,
             status: 0,
             rejected: Vec::new(),
             misses: Vec::new(),
@@ -306,6 +309,7 @@ impl Arbiter {
         }
         self.sample = k;
         self.decided = false;
+        self.failed_over = false;
         self.pending.iter_mut().for_each(|p| *p = None);
         if self.safe_stop {
             self.decided = true;
@@ -355,6 +359,13 @@ impl Arbiter {
         if self.decided {
             return Ok(());
         }
+        if self.failed_over {
+            // The new active controller has not answered this sample either: hold.
+            self.misses.push(self.sample);
+            self.status |= plant_status::MISSED | plant_status::HELD;
+            self.decided = true;
+            return Ok(());
+        }
         self.misses.push(self.sample);
         self.status |= plant_status::MISSED;
         self.act(&format!(
@@ -376,13 +387,16 @@ impl Arbiter {
                     .find_map(|i| self.pending[i as usize].map(|p| (i, p)));
                 match standby {
                     Some((i, (c, recv))) => {
+                        self.failed_over = true;
                         self.active = i;
                         self.status |= plant_status::FAILOVER;
                         self.apply(c, recv);
                     }
-                    // No standby answered (yet): hold, and take one as soon as it answers.
-                    None => {
-                        self.status |= plant_status::HELD;
+                    // No standby answered (yet): make the next one active and take its
+                    // command for this sample if it comes before the deadline, else hold.
+                    // Once per sample: a standby that is merely late is not failed over again.
+                    None if !self.failed_over => {
+                        self.failed_over = true;
                         if let Some(i) = (1..self.controllers)
                             .map(|d| (self.active + d) % self.controllers)
                             .next()
@@ -390,6 +404,10 @@ impl Arbiter {
                             self.active = i;
                             self.status |= plant_status::FAILOVER;
                         }
+                    }
+                    None => {
+                        self.status |= plant_status::HELD;
+                        self.decided = true;
                     }
                 }
             }
@@ -479,6 +497,30 @@ mod tests {
         );
         let s = a.begin(6, None, false);
         assert!(s & plant_status::FAILOVER != 0 && s & plant_status::MISSED != 0);
+    }
+
+    #[test]
+    fn a_rejected_command_fails_over_to_a_standby_that_answers_later() {
+        let mut a = Arbiter::new(Policy::Failover, 2, 0);
+        a.begin(7, None, false);
+        a.offer(cmd(7, 0, f64::NAN), 1).unwrap();
+        assert!(!a.decided(), "waits for the standby");
+        assert_eq!(a.active(), 1);
+        a.offer(cmd(7, 1, 12.0), 2).unwrap();
+        a.deadline().unwrap();
+        assert_eq!((a.applied.u_pct, a.applied.controller), (12.0, 1));
+        let s = a.begin(8, None, false);
+        assert!(s & plant_status::FAILOVER != 0 && s & plant_status::MISSED == 0);
+        // The faulty one keeps sending NaN: it is no longer active, nothing happens.
+        a.offer(cmd(8, 0, f64::NAN), 3).unwrap();
+        assert_eq!(a.active(), 1);
+        // A standby that is late too: held, and it stays active (no flip-flop).
+        let mut b = Arbiter::new(Policy::Failover, 2, 0);
+        b.begin(3, None, false);
+        b.offer(cmd(3, 0, f64::INFINITY), 1).unwrap();
+        b.deadline().unwrap();
+        assert_eq!(b.active(), 1);
+        assert!(b.begin(4, None, false) & plant_status::HELD != 0);
     }
 
     #[test]

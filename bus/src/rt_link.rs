@@ -32,13 +32,18 @@ pub struct RtStats {
     pub jitter: JitterStats,
     /// Steps whose active command missed its deadline (plant only).
     pub deadline_misses: Vec<u64>,
-    /// (step, controller, u) of every command the plant refused.
-    pub rejected: Vec<(u64, u32, f64)>,
+    /// (step, controller, u as text: JSON has no NaN) of the first [`MAX_REJECTED`] commands
+    /// the plant refused, and how many it refused in all.
+    pub rejected: Vec<(u64, u32, String)>,
+    pub rejected_count: u64,
     /// Samples for which a receiver's sleep-then-spin gave up and blocked.
     pub blocked_waits: u64,
     /// Plant only: d sent -> picked up by the plant (polled every plant tick).
     pub disturbance_latency: JitterStats,
 }
+
+/// Rejected commands listed one by one in [`RtStats`].
+pub const MAX_REJECTED: usize = 100;
 
 /// Keeps the samples of one stream and yields the newest one not later than an instant.
 /// Also measures sent -> received of every sample (the latency of a polled link).
@@ -199,20 +204,23 @@ impl<S: Service> RtPlantLink<S> {
             // The command in effect over this tick is the one known at its start.
             let u_pct = arb.applied.u_pct;
             if r == 0 {
+                // Woken at once after y(k); every other controller is woken below.
+                let active = arb.active();
                 if !arb.in_safe_stop() {
                     // Stamp the active command's arrival: the active controller is polling for
                     // y(k), so its answer is due within microseconds.
                     let due = monotonic_ns();
                     let got = spin_receive(due, 0, t.spin_max_ns, || -> Result<Option<()>> {
                         self.offer_all(&mut arb)?;
-                        Ok(arb.decided().then_some(()))
+                        // Decided, or a failover now waits for a standby: stop polling.
+                        Ok((arb.decided() || arb.active() != active).then_some(()))
                     })?;
                     stats.blocked_waits += u64::from(got.is_none());
                 }
                 // Only now wake the standby controllers: woken earlier they would
                 // preempt the active one or delay the plant (measured: p99 380 us instead of
                 // tens of us on 2 CPUs).
-                self.wake_standbys(arb.active())?;
+                self.wake_standbys(active)?;
             }
             let since_t0 = j * t.plant_period_ns;
             if let Some(v) = dist.at(&mut self.disturbance, |x: &Disturbance| {
@@ -227,10 +235,12 @@ impl<S: Service> RtPlantLink<S> {
         stats.jitter = timer.jitter;
         stats.disturbance_latency = dist.latency;
         stats.deadline_misses = arb.misses.clone();
+        stats.rejected_count = arb.rejected.len() as u64;
         stats.rejected = arb
             .rejected
             .iter()
-            .map(|r| (r.step, r.controller, r.u_pct))
+            .take(MAX_REJECTED)
+            .map(|r| (r.step, r.controller, r.u_pct.to_string()))
             .collect();
         Ok(stats)
     }

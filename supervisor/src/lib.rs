@@ -4,6 +4,7 @@
 pub mod bench_lockstep;
 pub mod bench_realtime;
 pub mod collect;
+pub mod inject;
 pub mod launch;
 pub mod network;
 pub mod paper;

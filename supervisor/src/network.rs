@@ -6,6 +6,7 @@
 //! millisecond; a full buffer blocks the publisher (backpressure), so no sample is ever lost.
 
 use crate::collect::{Collect, CollectError, Collector};
+use crate::inject::Injector;
 use crate::launch::{self, EcuCommand, EcuProcess, LaunchError};
 use crate::record::Recorder;
 use crate::scenario::{Scenario, TimeMode};
@@ -17,6 +18,9 @@ use bus::port::{Bus, Receiver, Sender, Waker};
 use bus::{run_control, BusError, Ipc, RunControl, RunId, WaitStrategy};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+/// Subdirectory of `--out` holding the config each ECU was started with.
+pub const ECU_CONFIG_DIR: &str = "ecu-config";
 
 /// How the supervisor runs a network.
 #[derive(Debug, Clone)]
@@ -44,7 +48,9 @@ pub enum NetworkError {
     Io(#[from] std::io::Error),
     #[error("{0}")]
     Config(String),
-    #[error("{fault}; recorded {recorded} of {steps} steps (t = {t_s} s); stopped the other ECUs")]
+    #[error(
+        "{fault}; recorded {recorded} of {steps} steps (t = {t_s:.2} s); stopped the other ECUs"
+    )]
     Fault {
         fault: Fault,
         recorded: u64,
@@ -63,8 +69,15 @@ pub enum NetworkError {
     Interrupted,
 }
 
-/// A directory for the ECU configs of one run, removed on drop.
+/// A run-scoped directory (the swap registry), removed on drop.
 struct RunDir(PathBuf);
+
+impl RunDir {
+    fn create(path: PathBuf) -> std::io::Result<Self> {
+        std::fs::create_dir_all(&path)?;
+        Ok(Self(path))
+    }
+}
 
 impl Drop for RunDir {
     fn drop(&mut self) {
@@ -260,9 +273,26 @@ pub fn run(
             sc.file.display()
         );
     }
-    let dir = RunDir(crate::swap::run_dir(&opts.run_id));
-    std::fs::create_dir_all(&dir.0)?;
-    let plan = plan(sc, opts, &dir.0)?;
+    // The registry `swap` reads lives in a run-scoped directory of its own, removed at the end.
+    let _registry_dir = RunDir::create(crate::swap::run_dir(&opts.run_id))?;
+    // The ECU configs live in the output directory, beside the results they produced: a record
+    // of what each ECU was started with, and nothing in /tmp to leak when the supervisor is killed.
+    let config_dir = rec.dir().join(ECU_CONFIG_DIR);
+    match std::fs::remove_dir_all(&config_dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e.into()),
+        _ => {}
+    }
+    std::fs::create_dir_all(&config_dir)?;
+    if let Some(user) = bus::port::nodes_of_run::<Ipc>(&opts.run_id)
+        .into_iter()
+        .find(|(_, alive)| *alive)
+    {
+        return Err(NetworkError::Config(format!(
+            "run id `{}` is in use by a running network (iceoryx2 node `{}`); choose another --run-id",
+            opts.run_id, user.0
+        )));
+    }
+    let plan = plan(sc, opts, &config_dir)?;
     let mut ports = Ports::open(&opts.run_id, sc.controllers.len())?;
     let started = Instant::now();
     let mut procs: Vec<EcuProcess> = Vec::new();
@@ -308,7 +338,17 @@ pub fn run(
         }
         (spec.workers, crate::stress::Stress::start(spec))
     });
-    let result = supervise(sc, opts, rec, &mut ports, &mut watch, col.as_mut(), started);
+    let mut injector = Injector::new(sc);
+    let result = supervise(
+        sc,
+        opts,
+        rec,
+        &mut ports,
+        &mut watch,
+        col.as_mut(),
+        &mut injector,
+    );
+    injector.resume_all(&watch);
     let stress_workers = stress.map_or(0, |(w, s)| {
         s.stop();
         w
@@ -377,8 +417,9 @@ fn supervise(
     ports: &mut Ports,
     watch: &mut Watch,
     col: &mut dyn Collect,
-    started: Instant,
+    injector: &mut Injector,
 ) -> Result<f64, NetworkError> {
+    let started = watch.started();
     let realtime = sc.timing.mode == TimeMode::Realtime;
     let tick = Duration::from_millis(5);
     let fault = |f: Fault, col: &dyn Collect| NetworkError::Fault {
@@ -435,6 +476,7 @@ fn supervise(
         if col.finished() {
             break;
         }
+        injector.poll(col.recorded(), watch, rec)?;
         if let Some(f) = watch.check() {
             if realtime && watch.tolerate(&f) {
                 // The plant's deadline policy handles a missing controller: log and go on.

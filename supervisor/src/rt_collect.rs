@@ -75,11 +75,22 @@ impl RtCollector {
             .unwrap_or_else(|| format!("controller {i}"))
     }
 
-    fn events(&mut self, k: u64, y_next: &PlantOutput, rec: &mut Recorder) -> std::io::Result<()> {
+    fn events(
+        &mut self,
+        k: u64,
+        y: &PlantOutput,
+        y_next: &PlantOutput,
+        rec: &mut Recorder,
+    ) -> std::io::Result<()> {
         let s = y_next.status;
         let t_s = k as f64 * self.ts_s;
         let mut ev = |kind| rec.event(&Event { step: k, t_s, kind });
         let active = self.name(y_next.applied_controller);
+        // The controller that was active when sample k opened (the one that failed, if any).
+        let was = match y.applied_controller {
+            NO_CONTROLLER => "controller".to_string(),
+            i => format!("controller \"{}\"", self.name(i)),
+        };
         if s & plant_status::MISSED != 0 {
             self.deadline_misses.push(k);
             ev(EventKind::DeadlineMiss {
@@ -89,7 +100,7 @@ impl RtCollector {
         }
         if s & plant_status::REJECTED != 0 {
             ev(EventKind::Fault {
-                ecu: "controller".into(),
+                ecu: was,
                 what: format!("the active controller's command for step {k} was rejected (NaN, infinite or out of [-100, 100] %); not applied"),
             })?;
         }
@@ -201,7 +212,7 @@ impl Collect for RtCollector {
                 });
             }
             let d = self.disturbance_at(k).expect("checked above");
-            self.events(k, &y_next, rec)?;
+            self.events(k, &y, &y_next, rec)?;
             let index = if a == NO_CONTROLLER {
                 self.pseudo(y_next.status)
             } else {

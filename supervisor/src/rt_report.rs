@@ -65,8 +65,9 @@ pub struct RealtimeReport {
     pub ecus: Vec<EcuTiming>,
     pub deadline_misses: u64,
     pub deadline_miss_steps: Vec<u64>,
-    /// (step, controller index, u) of commands the plant refused to apply.
-    pub rejected_commands: Vec<(u64, u32, f64)>,
+    /// (step, controller index, u) of the first commands the plant refused to apply.
+    pub rejected_commands: Vec<(u64, u32, String)>,
+    pub rejected_count: u64,
     /// `--stress` threads (0: none).
     pub stress_workers: usize,
 }
@@ -111,6 +112,7 @@ impl RealtimeReport {
                 .collect(),
             deadline_misses: misses.len() as u64,
             deadline_miss_steps: misses.to_vec(),
+            rejected_count: plant.rejected_count,
             rejected_commands: plant.rejected,
             stress_workers,
         }
@@ -147,6 +149,9 @@ impl RealtimeReport {
             .take(10)
             .map(|k| k.to_string())
             .collect();
+        if self.rejected_count > 0 {
+            s += &format!("\n  rejected commands: {}", self.rejected_count);
+        }
         s += &format!(
             "\n  deadline misses: {}{}",
             self.deadline_misses,

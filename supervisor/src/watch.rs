@@ -72,6 +72,8 @@ pub struct Watch {
     run: RunId,
     /// Pids whose death the run survives (realtime controllers under a deadline policy).
     tolerated: Vec<i32>,
+    /// ECUs whose silence is expected until the given time (an injected stall).
+    excused: HashMap<u32, Instant>,
 }
 
 impl Watch {
@@ -83,6 +85,7 @@ impl Watch {
             last_node_check: Instant::now(),
             run: run.clone(),
             tolerated: Vec::new(),
+            excused: HashMap::new(),
         }
     }
 
@@ -126,6 +129,16 @@ impl Watch {
         );
     }
 
+    /// When the run's processes were started.
+    pub fn started(&self) -> Instant {
+        self.started
+    }
+
+    /// Expects no heartbeat from `role` until `until`; silence is counted from then on.
+    pub fn excuse(&mut self, role: Role, until: Instant) {
+        self.excused.insert(role.id(), until);
+    }
+
     /// Labels of the ECUs that have not announced READY yet.
     pub fn not_ready(&self) -> Vec<String> {
         self.procs
@@ -165,7 +178,11 @@ impl Watch {
                 continue;
             }
             if let Some(b) = self.beats.get(&p.role.id()) {
-                let silent_for = b.at.elapsed();
+                let since = match self.excused.get(&p.role.id()) {
+                    Some(&until) => b.at.max(until),
+                    None => b.at,
+                };
+                let silent_for = Instant::now().saturating_duration_since(since);
                 if b.state != ecu_state::DONE && silent_for > SILENCE {
                     return Some(Fault::Silent {
                         label: p.label.clone(),
