@@ -194,7 +194,8 @@ impl PeriodicTimer {
     }
 }
 
-/// Receives a sample due at `due_ns`: sleeps until `due_ns - margin_ns`, polls until
+/// Receives a sample due at `due_ns`: sleeps until `due_ns - margin_ns`, polls (yielding the
+/// CPU between polls) until
 /// `due_ns + spin_max_ns`, then returns `None` (the caller blocks). `poll` returns the sample.
 pub fn spin_receive<T, E>(
     due_ns: u64,
@@ -214,7 +215,11 @@ pub fn spin_receive<T, E>(
         if monotonic_ns() > give_up || termination_requested() {
             return Ok(None);
         }
-        std::hint::spin_loop();
+        // Yield, not a bare spin: if the peer was woken on this CPU (2 CPUs, 4+ processes) it
+        // runs at once instead of waiting for a scheduler tick (measured: a p99 mode of 1.1 ms
+        // plant-to-controller with a bare spin).
+        // SAFETY: sched_yield has no preconditions.
+        unsafe { libc::sched_yield() };
     }
 }
 
