@@ -194,8 +194,11 @@ impl PeriodicTimer {
     }
 }
 
-/// Receives a sample due at `due_ns`: sleeps until `due_ns - margin_ns`, polls (yielding the
-/// CPU between polls) until
+/// How long past the due time [`spin_receive`] polls without yielding the CPU.
+pub const BARE_SPIN_NS: u64 = 50_000;
+
+/// Receives a sample due at `due_ns`: sleeps until `due_ns - margin_ns`, polls (bare for
+/// [`BARE_SPIN_NS`] past the due time, then yielding the CPU between polls) until
 /// `due_ns + spin_max_ns`, then returns `None` (the caller blocks). `poll` returns the sample.
 pub fn spin_receive<T, E>(
     due_ns: u64,
@@ -215,11 +218,15 @@ pub fn spin_receive<T, E>(
         if monotonic_ns() > give_up || termination_requested() {
             return Ok(None);
         }
-        // Yield, not a bare spin: if the peer was woken on this CPU (2 CPUs, 4+ processes) it
-        // runs at once instead of waiting for a scheduler tick (measured: a p99 mode of 1.1 ms
-        // plant-to-controller with a bare spin).
-        // SAFETY: sched_yield has no preconditions.
-        unsafe { libc::sched_yield() };
+        if monotonic_ns() < due_ns + BARE_SPIN_NS {
+            std::hint::spin_loop();
+        } else {
+            // Then yield: if the peer was woken on this CPU (2 CPUs, 4+ processes) it runs at
+            // once instead of waiting for a scheduler tick (measured: a p99 mode of 1.1 ms
+            // plant-to-controller with a bare spin throughout).
+            // SAFETY: sched_yield has no preconditions.
+            unsafe { libc::sched_yield() };
+        }
     }
 }
 
