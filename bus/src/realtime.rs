@@ -49,6 +49,9 @@ pub struct RtTiming {
     pub spin_margin_ns: u64,
     /// Longest poll after the due time before a receiver blocks.
     pub spin_max_ns: u64,
+    /// Polls without yielding the CPU until this long past the due time (then yields).
+    #[serde(default)]
+    pub bare_spin_ns: u64,
 }
 
 impl RtTiming {
@@ -194,15 +197,13 @@ impl PeriodicTimer {
     }
 }
 
-/// How long past the due time [`spin_receive`] polls without yielding the CPU.
-pub const BARE_SPIN_NS: u64 = 50_000;
-
-/// Receives a sample due at `due_ns`: sleeps until `due_ns - margin_ns`, polls (bare for
-/// [`BARE_SPIN_NS`] past the due time, then yielding the CPU between polls) until
+/// Receives a sample due at `due_ns`: sleeps until `due_ns - margin_ns`, polls (bare until
+/// `bare_ns` past the due time, then yielding the CPU between polls) until
 /// `due_ns + spin_max_ns`, then returns `None` (the caller blocks). `poll` returns the sample.
 pub fn spin_receive<T, E>(
     due_ns: u64,
     margin_ns: u64,
+    bare_ns: u64,
     spin_max_ns: u64,
     mut poll: impl FnMut() -> Result<Option<T>, E>,
 ) -> Result<Option<T>, E> {
@@ -218,7 +219,7 @@ pub fn spin_receive<T, E>(
         if monotonic_ns() > give_up || termination_requested() {
             return Ok(None);
         }
-        if monotonic_ns() < due_ns + BARE_SPIN_NS {
+        if monotonic_ns() < due_ns + bare_ns {
             std::hint::spin_loop();
         } else {
             // Then yield: if the peer was woken on this CPU (2 CPUs, 4+ processes) it runs at

@@ -210,11 +210,17 @@ impl<S: Service> RtPlantLink<S> {
                     // Stamp the active command's arrival: the active controller is polling for
                     // y(k), so its answer is due within microseconds.
                     let due = monotonic_ns();
-                    let got = spin_receive(due, 0, t.spin_max_ns, || -> Result<Option<()>> {
-                        self.offer_all(&mut arb)?;
-                        // Decided, or a failover now waits for a standby: stop polling.
-                        Ok((arb.decided() || arb.active() != active).then_some(()))
-                    })?;
+                    let got = spin_receive(
+                        due,
+                        0,
+                        t.bare_spin_ns,
+                        t.spin_max_ns,
+                        || -> Result<Option<()>> {
+                            self.offer_all(&mut arb)?;
+                            // Decided, or a failover now waits for a standby: stop polling.
+                            Ok((arb.decided() || arb.active() != active).then_some(()))
+                        },
+                    )?;
                     stats.blocked_waits += u64::from(got.is_none());
                 }
                 // Only now wake the standby controllers: woken earlier they would
@@ -297,7 +303,8 @@ impl<S: Service> RtControllerLink<S> {
         } else {
             (0, 0)
         };
-        let first = spin_receive(due, margin, spin_max, &mut poll)?;
+        let bare = self.timing.bare_spin_ns;
+        let first = spin_receive(due, margin, bare, spin_max, &mut poll)?;
         if let Some((_, late)) = first {
             self.stats
                 .jitter

@@ -122,6 +122,9 @@ pub struct TimingSpec {
     pub spin_margin_us: Option<f64>,
     /// Longest poll after the due time before a receiver blocks (default 1000 us).
     pub spin_max_us: Option<f64>,
+    /// Poll without yielding the CPU until this long past the due time (default 0: yield at
+    /// once; 50 is better under CPU load, see the README).
+    pub bare_spin_us: Option<f64>,
     /// Run a bounded CPU load (`supervisor::stress`) during the run.
     pub stress: bool,
     /// Stress threads (default: one per CPU).
@@ -643,6 +646,7 @@ impl Scenario {
             policy: t.deadline_policy.into(),
             spin_margin_ns: ns(t.spin_margin_us.unwrap_or(DEFAULT_SPIN_MARGIN_US) * 1e-3),
             spin_max_ns: ns(t.spin_max_us.unwrap_or(DEFAULT_SPIN_MAX_US) * 1e-3),
+            bare_spin_ns: ns(t.bare_spin_us.unwrap_or(0.0) * 1e-3),
         }
     }
 
@@ -706,6 +710,7 @@ fn validate_timing(
     for (key, v, hi) in [
         ("timing.spin_margin_us", t.spin_margin_us, ts_ms * 1e3),
         ("timing.spin_max_us", t.spin_max_us, ts_ms * 1e3),
+        ("timing.bare_spin_us", t.bare_spin_us, ts_ms * 1e3),
     ] {
         if let Some(v) = v {
             if !(v.is_finite() && (0.0..=hi).contains(&v)) {
