@@ -341,3 +341,33 @@ fn swap_from_a_second_terminal_at_a_sample_boundary() {
     let after = swap("b", &run);
     assert!(!after.status.success());
 }
+
+#[test]
+fn an_injected_actuation_delay_adds_to_the_real_latency() {
+    let _g = lock();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let sc = scenario(
+        dir.path(),
+        2.0,
+        "hold",
+        "",
+        &format!("[controllers.pid]\n{PID}"),
+    );
+    let text = std::fs::read_to_string(&sc).unwrap()
+        + "[[faults]]\nkind = \"link\"\nlink = \"controller-to-plant\"\ndelay_ms = 4.0\n";
+    std::fs::write(&sc, text).unwrap();
+    let run = run_id("rt-delay");
+    let (ok, _, stderr) = finish(start(&sc, &out, &run));
+    assert!(ok, "{stderr}");
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+    let link = &timing["realtime"]["links"]["controller_to_plant"];
+    // Every command is held back 4 ms on top of its transport: no sample can be faster.
+    assert!(
+        link["p50_us"].as_f64().unwrap() >= 4000.0,
+        "controller->plant {link}"
+    );
+    assert_eq!(contiguous_rows(&trace(&out)), 200);
+    assert_no_resources_of(&run);
+}

@@ -15,6 +15,7 @@
 //!   [`RtTiming::disturbance_period_ns`], each [`RtTiming::lead_ns`] before the instant it
 //!   belongs to; readers use the newest sample not later than their instant (zero-order hold).
 
+use crate::link::{DelayLine, LinkFault};
 use crate::lockstep::{command_signal, Ecu, Role, Schedule, BUFFER, DATA_QOS, SEND_GIVE_UP};
 use crate::names::{signal, RunId};
 use crate::port::{BusError, Receiver, Result, Sender, WaitStrategy, Waker};
@@ -99,6 +100,10 @@ pub struct RtPlantLink<S: Service = ipc::Service> {
     pub ecu: Ecu<S>,
     output: Sender<S, PlantOutput>,
     commands: Vec<Receiver<S, Command>>,
+    /// Injected controller-to-plant faults: each command is held back from the arbiter until
+    /// its simulated arrival (received + delay + jitter), or dropped. Ideal by default.
+    delays: Vec<DelayLine<Command>>,
+    released: Vec<Option<u64>>,
     disturbance: Receiver<S, Disturbance>,
     wake_controllers: Vec<Waker<S>>,
 }
@@ -112,12 +117,28 @@ impl<S: Service> RtPlantLink<S> {
             commands: (0..controllers as u32)
                 .map(|i| b.receiver(&command_signal(i), &DATA_QOS, BUFFER, 0))
                 .collect::<Result<_>>()?,
+            delays: (0..controllers)
+                .map(|_| DelayLine::new(&LinkFault::default(), Command::default()))
+                .collect(),
+            released: vec![None; controllers],
             disturbance: b.receiver(signal::DISTURBANCE, &DATA_QOS, BUFFER, 0)?,
             wake_controllers: (0..controllers as u32)
                 .map(|i| b.waker(&Role::Controller(i).inbox()))
                 .collect::<Result<_>>()?,
             ecu,
         })
+    }
+
+    /// Injects `fault` on every controller-to-plant link, on top of the real transport
+    /// latency (each controller's link draws from its own stream of the fault's seed).
+    pub fn set_link_fault(&mut self, fault: &LinkFault) {
+        for (i, line) in self.delays.iter_mut().enumerate() {
+            let per_link = LinkFault {
+                seed: fault.seed.wrapping_add(i as u64),
+                ..*fault
+            };
+            *line = DelayLine::new(&per_link, Command::default());
+        }
     }
 
     fn wake_all(&self) -> Result<()> {
@@ -133,10 +154,19 @@ impl<S: Service> RtPlantLink<S> {
     }
 
     fn offer_all(&mut self, arb: &mut Arbiter) -> Result<()> {
-        for rx in &mut self.commands {
+        let links = self.commands.iter_mut().zip(&mut self.delays);
+        for ((rx, line), released) in links.zip(&mut self.released) {
             while let Some(c) = rx.try_next()? {
-                arb.offer(c, monotonic_ns())
-                    .map_err(|e| BusError::Protocol(e.to_string()))?;
+                line.send(c.step, monotonic_ns(), c);
+            }
+            // The newest command that has (virtually) arrived goes to the arbiter, once.
+            let now = monotonic_ns();
+            if let (Some(step), c) = line.poll(now) {
+                if *released != Some(step) {
+                    *released = Some(step);
+                    arb.offer(c, now)
+                        .map_err(|e| BusError::Protocol(e.to_string()))?;
+                }
             }
         }
         Ok(())

@@ -171,6 +171,7 @@ pub fn run_realtime(env: &EcuEnv, cfg: &PlantEcuConfig, t: &RtTiming) -> Result<
     let vehicle = cfg.plant.build().map_err(EcuError::Build)?;
     let schedule = Schedule::new(cfg.active, cfg.swaps.clone());
     let mut link = RtPlantLink::<Ipc>::open(&env.run, cfg.controllers, env.wait)?;
+    link.set_link_fault(&cfg.controller_to_plant);
     link.ecu.ready(env.connect_timeout)?;
     let mut core = RealtimeVehicle {
         vehicle,

@@ -265,11 +265,9 @@ pub fn run(
     rec: &mut Recorder,
 ) -> Result<TimingReport, NetworkError> {
     let realtime = sc.timing.mode == TimeMode::Realtime;
-    if realtime
-        && !(sc.links.controller_to_plant.is_ideal() && sc.links.plant_to_controller.is_ideal())
-    {
+    if realtime && !sc.links.plant_to_controller.is_ideal() {
         tracing::warn!(
-            "{}: simulated link faults apply in lockstep only; a realtime run has real latency",
+            "{}: a simulated plant-to-controller fault applies in lockstep only; in realtime only the controller-to-plant link takes injected faults",
             sc.file.display()
         );
     }
