@@ -25,10 +25,10 @@ pub const TABLE_GENERATIONS: usize = 12;
 /// GA options shared by `tune` and `tune-table`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct GaArgs {
-    /// Individuals per generation.
+    /// Individuals per generation [default: 24 for `tune`, 16 per node for `tune-table`].
     #[arg(long)]
     pub population: Option<usize>,
-    /// Generations.
+    /// Generations [default: 20 for `tune`, 12 per node for `tune-table`].
     #[arg(long)]
     pub generations: Option<usize>,
     /// Kp bounds LO,HI.
