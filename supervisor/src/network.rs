@@ -271,7 +271,9 @@ pub fn run(
             sc.file.display()
         );
     }
-    // The registry `swap` reads lives in a run-scoped directory of its own, removed at the end.
+    // The registry `swap` reads lives in a run-scoped directory of its own, removed at the end;
+    // those of supervisors that were killed are removed here, by the next run.
+    crate::swap::remove_stale_run_dirs();
     let _registry_dir = RunDir::create(crate::swap::run_dir(&opts.run_id))?;
     // The ECU configs live in the output directory, beside the results they produced: a record
     // of what each ECU was started with, and nothing in /tmp to leak when the supervisor is killed.

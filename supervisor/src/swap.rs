@@ -35,6 +35,36 @@ pub fn registry_path(run: &RunId) -> PathBuf {
     run_dir(run).join("run.json")
 }
 
+/// Removes the run directories that supervisors killed with SIGKILL left behind: those whose
+/// registry names a process that no longer exists, and registry-less ones older than an hour
+/// (killed before the registry was written). Returns how many were removed.
+pub fn remove_stale_run_dirs() -> usize {
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let dir = e.path();
+        let is_run_dir = e.file_name().to_string_lossy().starts_with("cosim-") && dir.is_dir();
+        if !is_run_dir {
+            continue;
+        }
+        let stale = match std::fs::read_to_string(dir.join("run.json")) {
+            Ok(text) => serde_json::from_str::<Registry>(&text)
+                // SAFETY: kill with signal 0 only checks that the process exists.
+                .is_ok_and(|r| unsafe { libc::kill(r.pid as libc::pid_t, 0) } != 0),
+            Err(_) => e
+                .metadata()
+                .and_then(|m| m.modified())
+                .is_ok_and(|t| t.elapsed().is_ok_and(|age| age > Duration::from_secs(3600))),
+        };
+        if stale && std::fs::remove_dir_all(&dir).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum SwapError {
     #[error("no run `{run}` is going on this host (no {path})")]
