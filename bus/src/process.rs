@@ -76,10 +76,23 @@ impl EcuEnv {
         })
     }
 
-    /// Reads the config file as text (the shells parse it with their own types).
-    pub fn config_text(&self) -> Result<String, String> {
-        std::fs::read_to_string(&self.config)
-            .map_err(|e| format!("cannot read config {}: {e}", self.config.display()))
+    /// Reads and parses the config file into the shell's own config type.
+    pub fn config<T: serde::de::DeserializeOwned>(&self) -> Result<T, String> {
+        let text = std::fs::read_to_string(&self.config)
+            .map_err(|e| format!("cannot read config {}: {e}", self.config.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", self.config.display()))
+    }
+
+    /// Ends a realtime run: writes the ECU's timing statistics next to its config, then
+    /// announces DONE and waits for STOP.
+    pub fn finish_realtime<S: iceoryx2::prelude::Service>(
+        &self,
+        ecu: &mut crate::lockstep::Ecu<S>,
+        stats: &crate::rt_link::RtStats,
+    ) -> Result<(), BusError> {
+        crate::rt_link::write_stats(&self.config, stats)
+            .map_err(|e| BusError::Protocol(format!("writing timing statistics: {e}")))?;
+        ecu.linger()
     }
 }
 

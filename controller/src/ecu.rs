@@ -108,9 +108,7 @@ pub fn run_realtime(
         }
         link.send(&input, cmd)?;
     }
-    bus::rt_link::write_stats(&env.config, &link.stats)
-        .map_err(|e| EcuError::Config(format!("writing stats: {e}")))?;
-    link.ecu.linger()?;
+    env.finish_realtime(&mut link.ecu, &link.stats)?;
     Ok(())
 }
 
@@ -137,9 +135,7 @@ pub fn main_with(
     nan_from_step: Option<u64>,
 ) -> std::process::ExitCode {
     bus::process::ecu_main("controller", args, |env| {
-        let text = env.config_text().map_err(EcuError::Config)?;
-        let cfg: ControllerEcuConfig = serde_json::from_str(&text)
-            .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
+        let cfg: ControllerEcuConfig = env.config().map_err(EcuError::Config)?;
         run_any(env, &cfg, nan_from_step)
     })
 }

@@ -105,18 +105,14 @@ pub fn run_realtime(
             },
         )
     })?;
-    bus::rt_link::write_stats(&env.config, &stats)
-        .map_err(|e| EcuError::Config(format!("writing stats: {e}")))?;
-    link.ecu.linger()?;
+    env.finish_realtime(&mut link.ecu, &stats)?;
     Ok(())
 }
 
 /// `disturbance-ecu` / `supervisor ecu disturbance`: reads the process contract and runs.
 pub fn main(args: impl IntoIterator<Item = String>) -> std::process::ExitCode {
     bus::process::ecu_main("disturbance", args, |env| {
-        let text = env.config_text().map_err(EcuError::Config)?;
-        let cfg: DisturbanceEcuConfig = serde_json::from_str(&text)
-            .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
+        let cfg: DisturbanceEcuConfig = env.config().map_err(EcuError::Config)?;
         match &cfg.realtime {
             Some(t) => run_realtime(env, &cfg, t),
             None => run(env, &cfg),

@@ -178,18 +178,14 @@ pub fn run_realtime(env: &EcuEnv, cfg: &PlantEcuConfig, t: &RtTiming) -> Result<
         dt_s: t.plant_period_ns as f64 * 1e-9,
     };
     let stats = link.run(t, cfg.steps, schedule, &mut core)?;
-    bus::rt_link::write_stats(&env.config, &stats)
-        .map_err(|e| EcuError::Config(format!("writing stats: {e}")))?;
-    link.ecu.linger()?;
+    env.finish_realtime(&mut link.ecu, &stats)?;
     Ok(())
 }
 
 /// `plant-ecu` / `supervisor ecu plant`: reads the process contract and runs.
 pub fn main(args: impl IntoIterator<Item = String>) -> std::process::ExitCode {
     bus::process::ecu_main("plant", args, |env| {
-        let text = env.config_text().map_err(EcuError::Config)?;
-        let cfg: PlantEcuConfig = serde_json::from_str(&text)
-            .map_err(|e| EcuError::Config(format!("{}: {e}", env.config.display())))?;
+        let cfg: PlantEcuConfig = env.config().map_err(EcuError::Config)?;
         match &cfg.realtime {
             Some(t) => run_realtime(env, &cfg, t),
             None => run(env, &cfg),
