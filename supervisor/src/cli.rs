@@ -290,19 +290,29 @@ fn run(args: RunArgs) -> Result<()> {
         realtime: None,
     };
     supervisor::record::write_json(&args.out.join("timing.json"), &timing)?;
+    print_summary(&sc, &m, wall_s, "in-process", &args.out);
+    Ok(())
+}
+
+/// The one-line result of a run: tracking, energy, simulated and wall time.
+fn print_summary(
+    sc: &Scenario,
+    m: &supervisor::record::Metrics,
+    wall_s: f64,
+    mode: &str,
+    out: &Path,
+) {
+    let sim_s = sc.steps as f64 * sc.ts_s;
     println!(
-        "{}: mse={:.4} iae={:.2} energy={:.3} kWh ({}) sim={:.1} s wall={:.2} s ({:.0}x realtime) mode=in-process out={}",
+        "{}: mse={:.4} iae={:.2} energy={:.3} kWh ({}) sim={sim_s:.1} s wall={wall_s:.2} s ({:.0}x realtime) mode={mode} out={}",
         sc.name,
         m.mse,
         m.iae,
         m.energy_kwh,
         m.wh_per_km.map_or("-".into(), |w| format!("{w:.1} Wh/km")),
-        sc.steps as f64 * sc.ts_s,
-        wall_s,
-        sc.steps as f64 * sc.ts_s / wall_s,
-        args.out.display()
+        sim_s / wall_s,
+        out.display()
     );
-    Ok(())
 }
 
 fn sweep_delay(args: SweepArgs) -> Result<()> {
@@ -405,18 +415,7 @@ fn run_network(args: &RunArgs, sc: &Scenario) -> Result<()> {
         .with_context(|| format!("writing results to {}", args.out.display()))?;
     supervisor::record::write_json(&args.out.join("timing.json"), &timing)?;
     let wall_s = started.elapsed().as_secs_f64();
-    println!(
-        "{}: mse={:.4} iae={:.2} energy={:.3} kWh ({}) sim={:.1} s wall={:.2} s ({:.0}x realtime) mode=multi-process out={}",
-        sc.name,
-        m.mse,
-        m.iae,
-        m.energy_kwh,
-        m.wh_per_km.map_or("-".into(), |w| format!("{w:.1} Wh/km")),
-        sc.steps as f64 * sc.ts_s,
-        wall_s,
-        sc.steps as f64 * sc.ts_s / wall_s,
-        args.out.display()
-    );
+    print_summary(sc, &m, wall_s, "multi-process", &args.out);
     println!("{}", timing.summary());
     Ok(())
 }
