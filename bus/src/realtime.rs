@@ -47,9 +47,10 @@ pub struct RtTiming {
     pub policy: Policy,
     /// A receiver wakes this long before a sample is due, then polls.
     pub spin_margin_ns: u64,
-    /// Longest poll after the due time before a receiver blocks.
+    /// Longest poll of the plant for the active command after y(k) before it ticks on.
     pub spin_max_ns: u64,
-    /// Polls without yielding the CPU until this long past the due time (then yields).
+    /// Polls without yielding the CPU until this long past the due time (then a controller
+    /// blocks, the plant lets go between polls).
     #[serde(default)]
     pub bare_spin_ns: u64,
 }
@@ -144,6 +145,20 @@ impl JitterStats {
         self.max_late_ns = self.max_late_ns.max(late_ns);
         self.sum_late_ns += late_ns;
         self.overruns += u64::from(late_ns >= period_ns);
+    }
+
+    /// Adds every value of `other` (e.g. the same timer on another CPU).
+    pub fn merge(&mut self, other: &JitterStats) {
+        if self.buckets.len() < other.buckets.len() {
+            self.buckets.resize(other.buckets.len(), 0);
+        }
+        for (a, b) in self.buckets.iter_mut().zip(&other.buckets) {
+            *a += b;
+        }
+        self.wakeups += other.wakeups;
+        self.max_late_ns = self.max_late_ns.max(other.max_late_ns);
+        self.sum_late_ns += other.sum_late_ns;
+        self.overruns += other.overruns;
     }
 
     /// Upper bound (us) of the bucket holding quantile `q` (never above the max).
@@ -602,6 +617,12 @@ mod tests {
         assert_eq!(j.quantile_us(10.0 / 11.0), 901.0);
         assert_eq!(j.quantile_us(1.0), 5000.5);
         assert_eq!(j.overruns, 1);
+        let mut both = JitterStats::default();
+        both.record(2_000_500, 1_000_000);
+        both.merge(&j);
+        assert_eq!((both.wakeups, both.overruns), (12, 2));
+        assert_eq!(both.quantile_us(11.0 / 12.0), 2048.0);
+        assert_eq!(both.quantile_us(1.0), 5000.5);
     }
 
     #[test]

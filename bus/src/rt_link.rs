@@ -10,7 +10,8 @@
 //!   briefly for the active command (so its arrival is stamped), then wakes the controllers
 //!   that block (standbys);
 //! * every **controller** answers y(k): the one whose command was applied last wakes
-//!   [`RtTiming::spin_margin_ns`] before t_k and polls (sleep-then-spin), standbys block;
+//!   [`RtTiming::spin_margin_ns`] before t_k, polls until [`RtTiming::bare_spin_ns`] past it
+//!   and then blocks (the plant notifies it right after y(k)); standbys block;
 //! * the **disturbance** ECU publishes r(k) every Ts and d every
 //!   [`RtTiming::disturbance_period_ns`], each [`RtTiming::lead_ns`] before the instant it
 //!   belongs to; readers use the newest sample not later than their instant (zero-order hold).
@@ -380,13 +381,16 @@ impl<S: Service> RtControllerLink<S> {
         let due = t0 + k * self.timing.ts_ns;
         let plant = &mut self.plant;
         let mut poll = || plant.try_next().map(|p| p.map(|p| (p, monotonic_ns())));
-        let (margin, spin_max) = if self.spin {
-            (self.timing.spin_margin_ns, self.timing.spin_max_ns)
+        // Spin from just before t_k to `bare_spin` past it, then block: the plant notifies
+        // this controller right after y(k), so a late y(k) wakes it at once. Sleeping between
+        // polls instead quantised the late ones by the sleeps and their timer wake-ups (each
+        // 20 to 50 us late on this VM's idle vCPUs).
+        let (margin, bare) = if self.spin {
+            (self.timing.spin_margin_ns, self.timing.bare_spin_ns)
         } else {
             (0, 0)
         };
-        let bare = self.timing.bare_spin_ns;
-        let first = spin_receive(due, margin, bare, spin_max, &mut poll)?;
+        let first = spin_receive(due, margin, bare, bare, &mut poll)?;
         if let Some((_, late)) = first {
             self.stats
                 .jitter

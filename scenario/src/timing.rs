@@ -45,10 +45,10 @@ pub struct TimingSpec {
     pub deadline_ms: Option<f64>,
     /// Receivers wake this long before a sample is due, then poll (default 50 us).
     pub spin_margin_us: Option<f64>,
-    /// Longest poll after the due time before a receiver blocks (default 1000 us).
+    /// Longest poll of the plant for the active command after y(k) (default 1000 us).
     pub spin_max_us: Option<f64>,
-    /// Poll without yielding the CPU until this long past the due time (default 0: yield at
-    /// once; 50 is better under CPU load, see the README).
+    /// Poll without yielding the CPU until this long past the due time (default 100 us); a
+    /// controller then blocks, the plant sleeps between polls.
     pub bare_spin_us: Option<f64>,
     /// Run a bounded CPU load (`supervisor::stress`) during the run.
     pub stress: bool,
@@ -96,6 +96,9 @@ pub const MAX_BASE_PRIORITY: i32 = 96;
 pub const DEFAULT_DISTURBANCE_PERIOD_MS: f64 = 100.0;
 pub const DEFAULT_SPIN_MARGIN_US: f64 = 50.0;
 pub const DEFAULT_SPIN_MAX_US: f64 = 1000.0;
+/// Covers the plant's usual tick lateness (p99 80 to 100 us on the 2-vCPU VM), so y(k) is
+/// almost always seen by a poll, not a wake-up.
+pub const DEFAULT_BARE_SPIN_US: f64 = 100.0;
 
 impl From<DeadlinePolicy> for bus::realtime::Policy {
     fn from(p: DeadlinePolicy) -> Self {
@@ -295,7 +298,7 @@ pub(crate) fn rt_timing(t: &TimingSpec, ts_s: f64, substep_s: f64) -> bus::realt
         policy: t.deadline_policy.into(),
         spin_margin_ns: ns(t.spin_margin_us.unwrap_or(DEFAULT_SPIN_MARGIN_US) * 1e-3),
         spin_max_ns: ns(t.spin_max_us.unwrap_or(DEFAULT_SPIN_MAX_US) * 1e-3),
-        bare_spin_ns: ns(t.bare_spin_us.unwrap_or(0.0) * 1e-3),
+        bare_spin_ns: ns(t.bare_spin_us.unwrap_or(DEFAULT_BARE_SPIN_US) * 1e-3),
     }
 }
 
@@ -366,7 +369,7 @@ mod tests {
         assert_eq!(t.deadline_ns, t.ts_ns);
         assert_eq!(
             (t.spin_margin_ns, t.spin_max_ns, t.bare_spin_ns),
-            (50_000, 1_000_000, 0)
+            (50_000, 1_000_000, 100_000)
         );
         assert_eq!(t.policy, bus::realtime::Policy::Hold);
         // A sample time above 100 ms is its own disturbance period.

@@ -7,6 +7,7 @@
 //! - `realtime`: realtime runs idle and under stress: link latency, jitter, deadline misses,
 //!   each beside the host's floor (`floor`: a bare cyclic timer, and the `floor` ECU role).
 //! - `soak`: a long realtime run under stress bursts: misses, memory growth, drift.
+//! - `tail_sources`: the host's known latency-tail sources, read before `realtime` and `soak`.
 //! - `mcap`, `live` (`observe`): what trace.mcap and the live dashboard cost a run.
 //! - `tune`: `tune` on Sc1 and the whole `tune-table` at their defaults.
 //!
@@ -22,4 +23,5 @@ pub mod observe;
 pub mod plant;
 pub mod realtime;
 pub mod soak;
+pub mod tail_sources;
 pub mod tune;

@@ -162,6 +162,10 @@ fn measure(
 /// Runs the benchmark: floor then run, under stress (unless `idle_only`) and idle.
 pub fn run(exe: &Path, b: &RealtimeBench) -> anyhow::Result<()> {
     let sched = b.scheduler.name();
+    print!(
+        "{}",
+        super::tail_sources::table(&super::tail_sources::check())
+    );
     println!(
         "realtime runs of {} s (floor: {} s before each, same load) at plant 1 ms, Ts 10 ms, disturbance 100 ms, scheduler {sched}; p50 / p99 / p99.9 / max (us)",
         b.duration_s, b.floor_s

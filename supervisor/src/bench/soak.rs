@@ -5,20 +5,22 @@
 //! wall clock; fails if an ECU grew by more than [`MAX_RSS_GROWTH_KIB`], missed a deadline, or
 //! the plant's loop drifted.
 //!
-//! The host's floor runs beside the whole soak (`floor`: a bare 1 ms timer at the plant's
-//! scheduler and priority, through the same bursts), and every deadline miss is set against
-//! it: a miss while the bare timer stalled too is the machine's (the hypervisor or the kernel
-//! held both), one without is ours.
+//! The host's floor runs beside the whole soak, one bare 1 ms timer pinned to each CPU
+//! (`floor`: at the plant's scheduler and priority, through the same bursts), and every
+//! deadline miss is set against them: a miss while a bare timer stalled too is the machine's
+//! (the hypervisor or the kernel held that virtual CPU, or all of them), one without is ours.
 
 use super::floor::{self, FloorReport};
 use super::realtime::{one, scenario};
+use super::tail_sources;
 use crate::report::latency::Percentiles;
+use crate::report::realtime::Quantiles;
 use crate::report::realtime::{RealtimeReport, TickCount};
 use crate::report::timing::TimingReport;
 use crate::run::network::sched;
 use crate::run::stress::{Stress, StressSpec};
 use bus::lockstep::Role;
-use bus::rt_sched::SchedPolicy;
+use bus::rt_sched::{SchedPolicy, SchedRequest};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -61,14 +63,16 @@ fn p(q: &Percentiles) -> String {
     format!("{:.1} / {:.1} / {:.0}", q.p99_us, q.p999_us, q.max_us)
 }
 
-fn print_links(rt: &RealtimeReport, floor: &FloorReport) {
+fn print_links(rt: &RealtimeReport, floors: &[FloorReport]) {
     let l = &rt.links;
     println!("| link | p99 / p99.9 / max (us) |\n|---|---|");
-    let f = floor.lateness();
-    println!(
-        "| floor (bare 1 ms timer beside the run) | {:.1} / {:.1} / {:.0} |",
-        f.p99_us, f.p999_us, f.max_us
-    );
+    for (cpu, floor) in floors.iter().enumerate() {
+        let f = floor.lateness();
+        println!(
+            "| floor, CPU {cpu} (bare 1 ms timer beside the run) | {:.1} / {:.1} / {:.0} |",
+            f.p99_us, f.p999_us, f.max_us
+        );
+    }
     let ticks = rt.ecus.first().map(|e| e.period_jitter).unwrap_or_default();
     println!(
         "| plant tick lateness | {:.1} / {:.1} / {:.0} |",
@@ -111,34 +115,52 @@ fn print_rss(t: &TimingReport) -> anyhow::Result<i64> {
     Ok(max_growth)
 }
 
-/// Prints each deadline miss against the floor; returns how many the floor stalled at too.
-fn print_misses(rt: &RealtimeReport, floor: &FloorReport) -> usize {
+/// Prints each deadline miss against the floors (one per CPU); returns how many a bare timer
+/// stalled at too.
+fn print_misses(rt: &RealtimeReport, floors: &[FloorReport]) -> usize {
     let ts = rt.timing.ts_ns;
     let mut machine = 0;
     for &k in &rt.deadline_miss_steps {
         // Sample k's command was due from y(k) at t_k until t_k + deadline.
         let due = rt.t0_ns + k * ts;
         let t_s = (k * ts) as f64 * 1e-9;
-        match floor.stall_within(due, due + rt.timing.deadline_ns) {
-            Some(s) => {
-                machine += 1;
-                println!(
-                    "deadline miss at step {k} (t = {t_s:.2} s): the bare timer stalled {:.1} ms from t = {:.3} s too",
+        let stalled: Vec<String> = floors
+            .iter()
+            .enumerate()
+            .filter_map(|(cpu, f)| {
+                let s = f.stall_within(due, due + rt.timing.deadline_ns)?;
+                Some(format!(
+                    "CPU {cpu} {:.1} ms from t = {:.3} s",
                     s.late_ns as f64 * 1e-6,
                     s.due_ns.saturating_sub(rt.t0_ns) as f64 * 1e-9
-                );
-            }
-            None => {
-                println!("deadline miss at step {k} (t = {t_s:.2} s): the bare timer did not stall")
-            }
+                ))
+            })
+            .collect();
+        if stalled.is_empty() {
+            println!("deadline miss at step {k} (t = {t_s:.2} s): no bare timer stalled");
+        } else {
+            machine += 1;
+            println!(
+                "deadline miss at step {k} (t = {t_s:.2} s): the bare timers stalled too: {}",
+                stalled.join(", ")
+            );
         }
     }
     machine
 }
 
+/// The online CPUs (one floor timer is pinned to each).
+fn online_cpus() -> usize {
+    // SAFETY: sysconf has no preconditions.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    usize::try_from(n).unwrap_or(1).max(1)
+}
+
 /// Runs the soak for `duration_s` under `scheduler`.
 pub fn run(exe: &Path, duration_s: f64, scheduler: SchedPolicy) -> anyhow::Result<()> {
     let sc = scenario(duration_s, false, None, scheduler)?;
+    let host = tail_sources::check();
+    print!("{}", tail_sources::table(&host));
     println!(
         "soak: realtime run of {duration_s} s, active + standby PID, scheduler {}, stress bursts of {} s every {} s, the floor beside it",
         scheduler.name(),
@@ -147,17 +169,28 @@ pub fn run(exe: &Path, duration_s: f64, scheduler: SchedPolicy) -> anyhow::Resul
     );
     let req = sched::request(&sc.sched(), Role::Plant, sc.active);
     let period_us = sc.rt_timing().plant_period_ns / 1000;
-    let floor = floor::start(exe, &req, duration_s + FLOOR_EXTRA_S, period_us, None)?;
+    let floors = (0..online_cpus())
+        .map(|cpu| {
+            let pinned = SchedRequest {
+                cpus: Some(vec![cpu]),
+                ..req.clone()
+            };
+            floor::start(exe, &pinned, duration_s + FLOOR_EXTRA_S, period_us, None)
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let stop = Arc::new(AtomicBool::new(false));
     let load = bursts(stop.clone());
     let t = one(exe, &sc, "soak");
     stop.store(true, Ordering::Relaxed);
     let n_bursts = load.join().unwrap_or(0);
-    let floor = floor.finish()?;
+    let floors = floors
+        .into_iter()
+        .map(|f| f.finish())
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let t = t?;
     let rt = t.realtime.as_ref().expect("a realtime run");
     println!("stress bursts: {n_bursts}");
-    print_links(rt, &floor);
+    print_links(rt, &floors);
     let max_growth = print_rss(&t)?;
     let ticks = rt.ecus.first().and_then(|e| e.ticks).unwrap_or(TickCount {
         executed: 0,
@@ -169,15 +202,18 @@ pub fn run(exe: &Path, duration_s: f64, scheduler: SchedPolicy) -> anyhow::Resul
         ticks.due,
         rt.deadline_misses,
         floor::STALL_NS / 1_000_000,
-        floor.stalls.len()
+        floors.iter().map(|f| f.stalls.len()).sum::<usize>()
     );
-    let machine = print_misses(rt, &floor);
+    let machine = print_misses(rt, &floors);
     let pass =
         rt.deadline_misses == 0 && max_growth <= MAX_RSS_GROWTH_KIB && ticks.executed == ticks.due;
     let l = &rt.links.plant_to_controller;
-    let f = floor.lateness();
+    // The floor's quantiles over every CPU's timer together.
+    let mut all = floors[0].jitter.clone();
+    floors[1..].iter().for_each(|f| all.merge(&f.jitter));
+    let f = Quantiles::from(&all);
     println!(
-        "soak_s={duration_s} misses={} misses_floor_stalled={machine} max_rss_growth_kib={max_growth} ticks_executed={} ticks_due={} p2c_p99_us={:.1} p2c_p999_us={:.1} p2c_max_us={:.1} floor_p99_us={:.1} floor_p999_us={:.1} floor_max_us={:.1} floor_stalls={} sched={} pass={pass}",
+        "soak_s={duration_s} misses={} misses_floor_stalled={machine} max_rss_growth_kib={max_growth} ticks_executed={} ticks_due={} p2c_p99_us={:.1} p2c_p999_us={:.1} p2c_max_us={:.1} floor_p99_us={:.1} floor_p999_us={:.1} floor_max_us={:.1} floor_stalls={} sched={} tail_sources={} pass={pass}",
         rt.deadline_misses,
         ticks.executed,
         ticks.due,
@@ -187,9 +223,10 @@ pub fn run(exe: &Path, duration_s: f64, scheduler: SchedPolicy) -> anyhow::Resul
         f.p99_us,
         f.p999_us,
         f.max_us,
-        floor.stalls.len(),
-        scheduler.name()
+        floors.iter().map(|f| f.stalls.len()).sum::<usize>(),
+        scheduler.name(),
+        tail_sources::active_keys(&host)
     );
-    anyhow::ensure!(pass, "soak failed: misses {} ({machine} while the bare timer stalled too), RSS growth {max_growth} KiB (limit {MAX_RSS_GROWTH_KIB}), ticks {} of {}", rt.deadline_misses, ticks.executed, ticks.due);
+    anyhow::ensure!(pass, "soak failed: misses {} ({machine} while a bare timer stalled too), RSS growth {max_growth} KiB (limit {MAX_RSS_GROWTH_KIB}), ticks {} of {}", rt.deadline_misses, ticks.executed, ticks.due);
     Ok(())
 }
