@@ -381,16 +381,21 @@ impl<S: Service> RtControllerLink<S> {
         let due = t0 + k * self.timing.ts_ns;
         let plant = &mut self.plant;
         let mut poll = || plant.try_next().map(|p| p.map(|p| (p, monotonic_ns())));
-        // Spin from just before t_k to `bare_spin` past it, then block: the plant notifies
-        // this controller right after y(k), so a late y(k) wakes it at once. Sleeping between
-        // polls instead quantised the late ones by the sleeps and their timer wake-ups (each
-        // 20 to 50 us late on this VM's idle vCPUs).
-        let (margin, bare) = if self.spin {
-            (self.timing.spin_margin_ns, self.timing.bare_spin_ns)
+        // Under SCHED_FIFO: spin from just before t_k to `bare_spin` past it, then block: the
+        // plant notifies this controller right after y(k), so a late y(k) wakes it at once.
+        // Sleeping between polls instead quantised the late ones by the sleeps and their timer
+        // wake-ups (each 20 to 50 us late on this VM's idle vCPUs). Under SCHED_OTHER it
+        // yields between polls up to `spin_max` first: blocked, a time-sharing thread waits for
+        // the scheduler's wake-up (measured idle: plant->controller p50 56 us, 11 with yields).
+        let t = &self.timing;
+        let (margin, bare, spin_max) = if !self.spin {
+            (0, 0, 0)
+        } else if crate::rt_sched::this_thread_is_realtime() {
+            (t.spin_margin_ns, t.bare_spin_ns, t.bare_spin_ns)
         } else {
-            (0, 0)
+            (t.spin_margin_ns, t.bare_spin_ns, t.spin_max_ns)
         };
-        let first = spin_receive(due, margin, bare, bare, &mut poll)?;
+        let first = spin_receive(due, margin, bare, spin_max, &mut poll)?;
         if let Some((_, late)) = first {
             self.stats
                 .jitter

@@ -47,8 +47,8 @@ pub struct TimingSpec {
     pub spin_margin_us: Option<f64>,
     /// Longest poll of the plant for the active command after y(k) (default 1000 us).
     pub spin_max_us: Option<f64>,
-    /// Poll without yielding the CPU until this long past the due time (default 100 us); a
-    /// controller then blocks, the plant sleeps between polls.
+    /// Poll without yielding the CPU until this long past the due time (default 100 us under
+    /// fifo, 0 under other); then a FIFO controller blocks, the others let go between polls.
     pub bare_spin_us: Option<f64>,
     /// Run a bounded CPU load (`supervisor::stress`) during the run.
     pub stress: bool,
@@ -96,9 +96,12 @@ pub const MAX_BASE_PRIORITY: i32 = 96;
 pub const DEFAULT_DISTURBANCE_PERIOD_MS: f64 = 100.0;
 pub const DEFAULT_SPIN_MARGIN_US: f64 = 50.0;
 pub const DEFAULT_SPIN_MAX_US: f64 = 1000.0;
-/// Covers the plant's usual tick lateness (p99 80 to 100 us on the 2-vCPU VM), so y(k) is
-/// almost always seen by a poll, not a wake-up.
+/// Under `scheduler = "fifo"`: covers the plant's usual tick lateness (p99 55 to 95 us on the
+/// 2-vCPU VM), so y(k) is almost always seen by a poll, not a wake-up.
 pub const DEFAULT_BARE_SPIN_US: f64 = 100.0;
+/// Under `scheduler = "other"` a bare spin can keep a peer woken on the same CPU off it until
+/// the next scheduler tick, so time-sharing receivers yield between polls from the start.
+pub const DEFAULT_BARE_SPIN_OTHER_US: f64 = 0.0;
 
 impl From<DeadlinePolicy> for bus::realtime::Policy {
     fn from(p: DeadlinePolicy) -> Self {
@@ -298,7 +301,10 @@ pub(crate) fn rt_timing(t: &TimingSpec, ts_s: f64, substep_s: f64) -> bus::realt
         policy: t.deadline_policy.into(),
         spin_margin_ns: ns(t.spin_margin_us.unwrap_or(DEFAULT_SPIN_MARGIN_US) * 1e-3),
         spin_max_ns: ns(t.spin_max_us.unwrap_or(DEFAULT_SPIN_MAX_US) * 1e-3),
-        bare_spin_ns: ns(t.bare_spin_us.unwrap_or(DEFAULT_BARE_SPIN_US) * 1e-3),
+        bare_spin_ns: ns(t.bare_spin_us.unwrap_or(match t.scheduler {
+            SchedPolicy::Fifo => DEFAULT_BARE_SPIN_US,
+            SchedPolicy::Other => DEFAULT_BARE_SPIN_OTHER_US,
+        }) * 1e-3),
     }
 }
 
@@ -371,6 +377,11 @@ mod tests {
             (t.spin_margin_ns, t.spin_max_ns, t.bare_spin_ns),
             (50_000, 1_000_000, 100_000)
         );
+        let other = TimingSpec {
+            scheduler: SchedPolicy::Other,
+            ..Default::default()
+        };
+        assert_eq!(rt_timing(&other, 0.01, 0.001).bare_spin_ns, 0);
         assert_eq!(t.policy, bus::realtime::Policy::Hold);
         // A sample time above 100 ms is its own disturbance period.
         assert_eq!(
