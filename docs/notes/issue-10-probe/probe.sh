@@ -8,8 +8,8 @@ MODE=$1; DUR=$2; OUT=$3; mkdir -p $OUT
 K=/sys/kernel/mm/damon/admin/kdamonds/0
 T=/sys/kernel/tracing
 EXE=${EXE:-target/release/supervisor}
-WAS=$(cat $K/state)
-restore() { echo $WAS > $K/state 2>/dev/null; echo 0 > $T/tracing_on; echo > $T/set_event; echo "[exp] DAMON restored: $(cat $K/state)" >&2; }
+WAS=$(cat $K/state); CLOCK=$(grep -o '\[.*\]' $T/trace_clock | tr -d '[]'); BUF=$(cat $T/buffer_size_kb | cut -d' ' -f1); ON=$(cat $T/tracing_on)
+restore() { echo $WAS > $K/state 2>/dev/null; echo > $T/set_event; echo 0 > $T/events/sched/sched_switch/filter; echo $CLOCK > $T/trace_clock; echo $BUF > $T/buffer_size_kb; echo $ON > $T/tracing_on; echo "[exp] DAMON restored: $(cat $K/state)" >&2; }
 trap restore EXIT INT TERM
 if [ "$MODE" = off ]; then echo off > $K/state; fi
 echo "[exp] $(date -u +%T) DAMON $(cat $K/state) load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
