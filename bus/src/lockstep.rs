@@ -537,8 +537,13 @@ impl<S: Service> DisturbanceLink<S> {
             wakers.push(b.waker(&Role::Controller(i).inbox())?);
         }
         Ok(Self {
-            reference: b.sender(signal::REFERENCE, &DATA_QOS, SEND_GIVE_UP)?,
-            disturbance: b.sender(signal::DISTURBANCE, &DATA_QOS, SEND_GIVE_UP)?,
+            // A window's samples cross hosts together, flushed before its wake-up.
+            reference: b
+                .sender(signal::REFERENCE, &DATA_QOS, SEND_GIVE_UP)?
+                .hold_remote(),
+            disturbance: b
+                .sender(signal::DISTURBANCE, &DATA_QOS, SEND_GIVE_UP)?
+                .hold_remote(),
             plant: b.receiver(signal::PLANT_OUTPUT, &DATA_QOS, BUFFER, 0)?,
             wakers,
             plant_step: None,
@@ -576,8 +581,10 @@ impl<S: Service> DisturbanceLink<S> {
         self.ecu.progress(r.step)
     }
 
-    /// Wakes plant and controllers after a batch.
+    /// Puts the batch to other hosts and wakes plant and controllers.
     pub fn wake(&self) -> Result<()> {
+        self.reference.flush()?;
+        self.disturbance.flush()?;
         self.wakers.iter().try_for_each(|w| w.wake())
     }
 }

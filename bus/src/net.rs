@@ -10,23 +10,26 @@
 //! is on) in its environment ([`ENV_PLACEMENT`], [`ENV_HOST`]) and opens one zenoh peer
 //! session: no multicast scouting, TCP only, it connects to the supervisor ([`ENV_CONNECT`]) and
 //! listens on its own host's address ([`ENV_LISTEN`], port 0); gossip through the supervisor
-//! gives the direct ECU-to-ECU links (one TCP hop per crossing, no router). A 500 ms lease
-//! makes a silent link known within about half a second.
+//! gives the direct ECU-to-ECU links (one TCP hop per crossing, no router; of two peers only
+//! the one with the greater zenoh id connects). A 500 ms lease makes a silent link known
+//! within about half a second. The run's sessions use zenoh's low-latency transport
+//! ([`Transport::LowLatency`]): the publishing thread writes each put to its socket itself.
 //!
 //! Keys: `cosim/<run>/<from-host>/<to-host>/<signal>`, one publisher per destination host, so
 //! [`wait_connected`] can check that every host that reads a signal has subscribed before the
-//! ECU announces READY (a sample put before that would not reach it). Publishers use
-//! `CongestionControl::Block` (never drop) with `express` (one frame per sample); receivers
-//! queue up to [`crate::lockstep::BUFFER`] samples and then block zenoh's reader, which holds
-//! back the TCP stream and so the publisher: the same backpressure as shared memory.
+//! ECU announces READY (a sample put before that would not reach it). Nothing is dropped: a
+//! full socket blocks the writer (and `CongestionControl::Block` with `express` where a link
+//! falls back to the universal transport). Receivers queue up to [`crate::lockstep::BUFFER`]
+//! samples and then block zenoh's reader, which holds back the TCP stream and so the
+//! publisher: the same backpressure as shared memory. Samples published ahead of need (the
+//! lockstep disturbance window) cross many to a message ([`put_many`]).
 
 use crate::names::RunId;
 use crate::port::{BusError, Result};
 use crate::signals::Stamped;
 use iceoryx2::prelude::*;
-use std::collections::BTreeMap;
-use std::sync::mpsc::{Receiver as Queue, SyncSender};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::{Arc, Condvar, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
@@ -180,9 +183,28 @@ fn slot() -> &'static Mutex<Option<Arc<Net>>> {
     NET.get_or_init(|| Mutex::new(None))
 }
 
+/// Which zenoh transport a session asks for. A link between the two kinds negotiates the
+/// universal transport (zenoh: both ends must ask for low latency).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transport {
+    /// A run's processes (ECUs, the supervisor): zenoh's low-latency transport. A put is
+    /// written to its socket by the publishing thread itself, with no batching queue, TX task
+    /// or priority lanes in between (QoS off: every sample of a run is equally urgent, and
+    /// samples still never drop: a full socket blocks the writer). A message must fit one
+    /// link MTU (about 64 KB); signals are about 100 bytes.
+    LowLatency,
+    /// An agent: the universal transport, which fragments large messages (a start request
+    /// carries the ECU's whole configuration).
+    Universal,
+}
+
 /// The zenoh configuration of a run's peers: TCP, no multicast scouting, gossip for the
-/// direct links, the short lease.
-pub fn peer_config(listen: &[String], connect: &[String]) -> Result<zenoh::Config> {
+/// direct links, the short lease, and `transport`.
+pub fn peer_config(
+    listen: &[String],
+    connect: &[String],
+    transport: Transport,
+) -> Result<zenoh::Config> {
     let mut c = zenoh::Config::default();
     let json = |v: &[String]| serde_json::to_string(v).expect("strings serialise");
     let set = |c: &mut zenoh::Config, k: &str, v: &str| {
@@ -192,6 +214,14 @@ pub fn peer_config(listen: &[String], connect: &[String]) -> Result<zenoh::Confi
     set(&mut c, "mode", r#""peer""#)?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
     set(&mut c, "scouting/gossip/enabled", "true")?;
+    // Of two peers that learn of each other, only one connects: with both connecting at once
+    // the low-latency transport rejects both links now and then (one run in four here), and
+    // the pair never gets a link (READY then times out waiting for the remote readers).
+    set(
+        &mut c,
+        "scouting/gossip/autoconnect_strategy",
+        r#""greater-zid""#,
+    )?;
     set(&mut c, "listen/endpoints", &json(listen))?;
     set(&mut c, "connect/endpoints", &json(connect))?;
     set(
@@ -201,6 +231,10 @@ pub fn peer_config(listen: &[String], connect: &[String]) -> Result<zenoh::Confi
     )?;
     set(&mut c, "transport/link/tx/keep_alive", "4")?;
     set(&mut c, "timestamping/enabled", "false")?;
+    if transport == Transport::LowLatency {
+        set(&mut c, "transport/unicast/lowlatency", "true")?;
+        set(&mut c, "transport/unicast/qos/enabled", "false")?;
+    }
     Ok(c)
 }
 
@@ -211,7 +245,7 @@ pub fn install(
     listen: &[String],
     connect: &[String],
 ) -> Result<Arc<Net>> {
-    let session = zenoh::open(peer_config(listen, connect)?)
+    let session = zenoh::open(peer_config(listen, connect, Transport::LowLatency)?)
         .wait()
         .map_err(|e| {
             net_err(
@@ -329,7 +363,7 @@ impl Net {
     }
 
     /// A subscriber of `signal`'s samples from other hosts, queueing up to `buffer` and then
-    /// blocking; `wake` runs after each sample is queued.
+    /// blocking; `wake` runs after a sample is queued into an empty queue.
     pub fn subscriber<T: Stamped + Send>(
         &self,
         signal: &str,
@@ -342,51 +376,111 @@ impl Net {
             None => "*".into(),
         };
         let key = self.key(&from, here, signal);
-        let (tx, rx): (SyncSender<std::result::Result<T, String>>, _) =
-            std::sync::mpsc::sync_channel(buffer);
-        let name = key.clone();
+        let queue = Arc::new(Inflow::new(buffer));
+        let (name, inflow) = (key.clone(), queue.clone());
         let sub = self
             .session
             .declare_subscriber(key.clone())
             .callback(move |s| {
                 let bytes = s.payload().to_bytes();
-                let item = decode::<T>(&bytes).ok_or_else(|| {
-                    format!(
-                        "`{name}`: {} bytes, not a {}",
-                        bytes.len(),
-                        std::any::type_name::<T>()
-                    )
-                });
-                // Blocks while the queue is full (backpressure); fails once the receiver is gone.
-                if tx.send(item).is_ok() {
-                    if let Some(w) = &wake {
-                        w.wake();
+                // Blocks while the queue is full (backpressure). Only a sample into an empty
+                // queue wakes the ECU: one already queued is still unread, and every ECU polls
+                // all its receivers before it blocks again (`Inbox::wait_for`).
+                for item in decode_many::<T>(&bytes, &name) {
+                    let pushed = inflow.push(item);
+                    if pushed == Some(true) {
+                        if let Some(w) = &wake {
+                            w.wake();
+                        }
+                    }
+                    if pushed.is_none() {
+                        break;
                     }
                 }
             })
             .wait()
             .map_err(|e| net_err(&format!("subscriber `{key}`"), e))?;
-        Ok(NetRx {
-            queue: rx,
-            _sub: sub,
-        })
+        Ok(NetRx { queue, _sub: sub })
+    }
+}
+
+/// The queue between a zenoh subscriber's callback and the ECU: bounded, blocking the
+/// callback (and so zenoh's reader, TCP and the remote publisher) while full.
+struct Inflow<T> {
+    state: Mutex<InflowState<T>>,
+    space: Condvar,
+    capacity: usize,
+}
+
+struct InflowState<T> {
+    items: VecDeque<std::result::Result<T, String>>,
+    /// The receiving side is gone: samples are dropped, the callback never blocks.
+    closed: bool,
+}
+
+impl<T> Inflow<T> {
+    fn new(capacity: usize) -> Self {
+        Self {
+            state: Mutex::new(InflowState {
+                items: VecDeque::with_capacity(capacity.min(64)),
+                closed: false,
+            }),
+            space: Condvar::new(),
+            capacity: capacity.max(1),
+        }
+    }
+
+    /// Queues `item`, waiting for room: `Some(true)` if the queue was empty (the reader may be
+    /// waiting for it), `Some(false)` if not, `None` once the reader is gone.
+    fn push(&self, item: std::result::Result<T, String>) -> Option<bool> {
+        let mut st = self.state.lock().expect("inflow");
+        while st.items.len() >= self.capacity && !st.closed {
+            st = self.space.wait(st).expect("inflow");
+        }
+        if st.closed {
+            return None;
+        }
+        st.items.push_back(item);
+        Some(st.items.len() == 1)
+    }
+
+    fn pop(&self) -> Option<std::result::Result<T, String>> {
+        let mut st = self.state.lock().expect("inflow");
+        let was_full = st.items.len() >= self.capacity;
+        let item = st.items.pop_front();
+        if was_full && item.is_some() {
+            self.space.notify_one();
+        }
+        item
+    }
+
+    fn close(&self) {
+        self.state.lock().expect("inflow").closed = true;
+        self.space.notify_all();
     }
 }
 
 /// Samples of one signal from other hosts.
 pub struct NetRx<T> {
-    queue: Queue<std::result::Result<T, String>>,
+    queue: Arc<Inflow<T>>,
     _sub: zenoh::pubsub::Subscriber<()>,
 }
 
 impl<T> NetRx<T> {
     /// The next queued sample, without blocking.
     pub fn try_next(&self) -> Result<Option<T>> {
-        match self.queue.try_recv() {
-            Ok(Ok(v)) => Ok(Some(v)),
-            Ok(Err(e)) => Err(BusError::Protocol(e)),
-            Err(_) => Ok(None),
+        match self.queue.pop() {
+            Some(Ok(v)) => Ok(Some(v)),
+            Some(Err(e)) => Err(BusError::Protocol(e)),
+            None => Ok(None),
         }
+    }
+}
+
+impl<T> Drop for NetRx<T> {
+    fn drop(&mut self) {
+        // Unblocks a callback waiting for room before the subscriber is undeclared.
+        self.queue.close();
     }
 }
 
@@ -395,6 +489,23 @@ impl<T> NetRx<T> {
 pub fn encode<T: Stamped>(v: &T) -> &[u8] {
     // SAFETY: T is a padding-free #[repr(C)] Copy type; reading its bytes is sound.
     unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// The samples of one message: one, or several put together ([`put_many`]); a length that is
+/// no multiple of the sample's size is one error item.
+fn decode_many<T: Stamped>(bytes: &[u8], key: &str) -> Vec<std::result::Result<T, String>> {
+    let size = std::mem::size_of::<T>();
+    if bytes.is_empty() || !bytes.len().is_multiple_of(size) {
+        return vec![Err(format!(
+            "`{key}`: {} bytes, not a {} ({size} bytes) or several",
+            bytes.len(),
+            std::any::type_name::<T>()
+        ))];
+    }
+    bytes
+        .chunks_exact(size)
+        .map(|b| decode::<T>(b).ok_or_else(|| format!("`{key}`: bad sample")))
+        .collect()
 }
 
 fn decode<T: Stamped>(bytes: &[u8]) -> Option<T> {
@@ -413,6 +524,31 @@ pub fn put_all<T: Stamped>(
         p.put(encode(v).to_vec())
             .wait()
             .map_err(|e| net_err(&format!("put on `{}`", p.key_expr()), e))?;
+    }
+    Ok(())
+}
+
+/// How many samples [`put_many`] puts in one message: well under one link MTU (about 64 KB,
+/// the most the low-latency transport carries in a message).
+pub fn samples_per_put<T>() -> usize {
+    (16 * 1024 / std::mem::size_of::<T>().max(1)).max(1)
+}
+
+/// Puts `samples` to every publisher, [`samples_per_put`] to a message, in order.
+pub fn put_many<T: Stamped>(
+    publishers: &[Arc<zenoh::pubsub::Publisher<'static>>],
+    samples: &[T],
+) -> Result<()> {
+    for chunk in samples.chunks(samples_per_put::<T>()) {
+        let bytes: Vec<u8> = chunk
+            .iter()
+            .flat_map(|v| encode(v).iter().copied())
+            .collect();
+        for p in publishers {
+            p.put(bytes.clone())
+                .wait()
+                .map_err(|e| net_err(&format!("put on `{}`", p.key_expr()), e))?;
+        }
     }
     Ok(())
 }
@@ -530,6 +666,42 @@ mod tests {
     }
 
     #[test]
+    fn only_a_sample_into_an_empty_queue_wakes_and_a_full_queue_blocks() {
+        let q = Arc::new(Inflow::<u32>::new(2));
+        assert_eq!(
+            q.push(Ok(1)),
+            Some(true),
+            "empty: the reader may be waiting"
+        );
+        assert_eq!(q.push(Ok(2)), Some(false), "1 is still unread");
+        let pusher = {
+            let q = q.clone();
+            std::thread::spawn(move || q.push(Ok(3)))
+        };
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(!pusher.is_finished(), "a full queue blocks the callback");
+        assert_eq!(q.pop(), Some(Ok(1)));
+        assert_eq!(pusher.join().unwrap(), Some(false));
+        assert_eq!(
+            (q.pop(), q.pop(), q.pop()),
+            (Some(Ok(2)), Some(Ok(3)), None)
+        );
+        assert_eq!(q.push(Ok(4)), Some(true), "drained: wakes again");
+        q.push(Ok(5));
+        let blocked = {
+            let q = q.clone();
+            std::thread::spawn(move || q.push(Ok(6)))
+        };
+        std::thread::sleep(Duration::from_millis(20));
+        q.close();
+        assert_eq!(
+            blocked.join().unwrap(),
+            None,
+            "a gone reader unblocks the callback"
+        );
+    }
+
+    #[test]
     fn samples_travel_as_their_exact_bytes() {
         let c = crate::signals::Command {
             step: 7,
@@ -540,5 +712,14 @@ mod tests {
         assert_eq!(back.u_pct.to_bits(), c.u_pct.to_bits());
         assert_eq!(back.step, 7);
         assert!(decode::<crate::signals::Command>(&encode(&c)[1..]).is_none());
+        let two: Vec<u8> = [encode(&c), encode(&c)].concat();
+        let back = decode_many::<crate::signals::Command>(&two, "k");
+        assert_eq!(back.len(), 2, "samples put together come apart in order");
+        assert!(back.iter().all(|r| r.as_ref().is_ok_and(|v| v.step == 7)));
+        let bad = decode_many::<crate::signals::Command>(&two[1..], "k");
+        assert!(
+            matches!(&bad[..], [Err(e)] if e.contains("127 bytes")),
+            "{bad:?}"
+        );
     }
 }

@@ -274,6 +274,8 @@ impl<S: Service> Bus<S> {
                 Some(n) => n.publishers(signal)?,
                 None => Vec::new(),
             },
+            #[cfg(feature = "hosts")]
+            held: None,
         })
     }
 
@@ -410,6 +412,9 @@ pub struct Sender<S: Service, T: Stamped> {
     /// Towards the other hosts that read this signal.
     #[cfg(feature = "hosts")]
     net: Vec<std::sync::Arc<zenoh::pubsub::Publisher<'static>>>,
+    /// With [`Sender::hold_remote`]: the samples not yet put to other hosts.
+    #[cfg(feature = "hosts")]
+    held: Option<std::cell::RefCell<Vec<T>>>,
 }
 
 impl<S: Service, T: Stamped> Sender<S, T> {
@@ -420,8 +425,44 @@ impl<S: Service, T: Stamped> Sender<S, T> {
             .send_copy(value)
             .map_err(|e| ice("send on", &self.name, e))?;
         #[cfg(feature = "hosts")]
-        crate::net::put_all(&self.net, &value)?;
+        match &self.held {
+            Some(held) if !self.net.is_empty() => {
+                let full = {
+                    let mut held = held.borrow_mut();
+                    held.push(value);
+                    held.len() >= crate::net::samples_per_put::<T>()
+                };
+                if full {
+                    self.flush()?;
+                }
+            }
+            _ => crate::net::put_all(&self.net, &value)?,
+        }
         Ok(value)
+    }
+
+    /// For samples published ahead of need and followed by a wake-up (the lockstep
+    /// disturbance ECU's window): their copies for other hosts are held and put together, many
+    /// to a message, by [`Sender::flush`], which must run before the wake-up. Local readers
+    /// see every sample at once as before.
+    pub fn hold_remote(self) -> Self {
+        #[cfg(feature = "hosts")]
+        return Self {
+            held: Some(std::cell::RefCell::new(Vec::new())),
+            ..self
+        };
+        #[cfg(not(feature = "hosts"))]
+        self
+    }
+
+    /// Puts the held samples to the other hosts (see [`Sender::hold_remote`]).
+    pub fn flush(&self) -> Result<()> {
+        #[cfg(feature = "hosts")]
+        if let Some(held) = &self.held {
+            let samples = std::mem::take(&mut *held.borrow_mut());
+            crate::net::put_many(&self.net, &samples)?;
+        }
+        Ok(())
     }
 
     pub fn name(&self) -> &str {

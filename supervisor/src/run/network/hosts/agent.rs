@@ -55,9 +55,13 @@ struct RunOnHost {
 pub fn serve(listen: &str, exe: &Path) -> Result<(), AgentError> {
     protocol::listen_on_host(listen).map_err(|e| AgentError::Listen(listen.into(), e))?;
     let host = protocol::host_name(listen);
-    let session = zenoh::open(bus::net::peer_config(&[listen.to_string()], &[])?)
-        .wait()
-        .map_err(|e| AgentError::Listen(listen.into(), e.to_string()))?;
+    let session = zenoh::open(bus::net::peer_config(
+        &[listen.to_string()],
+        &[],
+        bus::net::Transport::Universal,
+    )?)
+    .wait()
+    .map_err(|e| AgentError::Listen(listen.into(), e.to_string()))?;
     let z = |e: zenoh::Error| AgentError::Zenoh(e.to_string());
     let (tx, rx) = mpsc::channel::<Request>();
     let queryable = |what: &str, wrap: fn(Query) -> Request| {
