@@ -250,12 +250,13 @@ fn a_cut_link_is_named_within_a_second_and_both_sides_clean_up() {
     let mut agent = start_agent(&h);
     lose_host_b_mid_run(&h, "cut", || h.cut_link(&h.b).unwrap());
     assert_clean_host(&h, &h.a);
-    // Host B sees the supervisor go silent (the same lease), stops the run's ECUs, cleans up,
-    // and keeps serving. Usually within milliseconds; about one run in three takes ~10 s
-    // (open: docs/notes/issue-13.md), hence the bound.
+    // Host B sees the supervisor go silent (the same lease), stops the run's ECUs (500 ms
+    // grace), cleans up, and keeps serving: about a second after the cut. (Closing the lost
+    // link may block up to zenoh's TCP linger, 1 s by `.cargo/config.toml`; with zenoh's
+    // default 10 s it took ~10 s in most runs.)
     let cut_at = Instant::now();
     assert!(
-        wait_until(Duration::from_secs(20), || h.iceoryx_files(&h.b).is_empty()),
+        wait_until(Duration::from_secs(5), || h.iceoryx_files(&h.b).is_empty()),
         "host B kept {:?}",
         h.iceoryx_files(&h.b)
     );
