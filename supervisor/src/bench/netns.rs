@@ -22,7 +22,7 @@ pub struct NsHost {
 pub struct TwoHosts {
     pub a: NsHost,
     pub b: NsHost,
-    /// A copy of the binary outside /tmp (the hosts' /tmp is private).
+    /// The binary, linked (or copied) outside /tmp (the hosts' /tmp is private); removed on drop.
     pub exe: PathBuf,
 }
 
@@ -112,8 +112,12 @@ impl TwoHosts {
         };
         let (a, b) = setup().inspect_err(|_| cleanup(""))?;
         std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
+        // A hard link costs no space (a copy of a release binary is about 200 MB per run).
         let copy = work.join("supervisor");
-        std::fs::copy(exe, &copy).map_err(|e| format!("copying {}: {e}", exe.display()))?;
+        let _ = std::fs::remove_file(&copy);
+        std::fs::hard_link(exe, &copy)
+            .or_else(|_| std::fs::copy(exe, &copy).map(|_| ()))
+            .map_err(|e| format!("copying {}: {e}", exe.display()))?;
         Ok(Self { a, b, exe: copy })
     }
 
@@ -175,5 +179,6 @@ impl Drop for TwoHosts {
             let _ = h.holder.wait();
             let _ = sh(&["ip", "netns", "del", &h.netns]);
         }
+        let _ = std::fs::remove_file(&self.exe);
     }
 }
