@@ -331,6 +331,33 @@ pub fn cpu_set(cpus: &[usize]) -> libc::cpu_set_t {
     }
 }
 
+/// Puts the calling thread behind a run's ECUs and its recording loop: nice `nice` (19 is the
+/// time-sharing scheduler's lowest weight), and off the CPUs in `avoid` (those a run pins its
+/// chain to) if its CPU set keeps another. For the supervisor's helper threads (the MCAP writer,
+/// the live dashboard). Best effort: what the kernel refuses leaves the thread as it was.
+pub fn lower_this_thread(nice: i32, avoid: &[usize]) {
+    let capacity = 8 * std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: setpriority and sched_{get,set}affinity on this thread only (gettid, 0) with a
+    // cpu_set_t we own; CPU_CLR touches bits within it (cpu < capacity is checked).
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, nice);
+        if avoid.is_empty() {
+            return;
+        }
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size, &mut set) != 0 {
+            return;
+        }
+        for &cpu in avoid.iter().filter(|&&c| c < capacity) {
+            libc::CPU_CLR(cpu, &mut set);
+        }
+        if libc::CPU_COUNT(&set) > 0 {
+            libc::sched_setaffinity(0, size, &set);
+        }
+    }
+}
+
 /// Policy, priority, locked memory and CPU set of process `pid`, from `/proc` (any process,
 /// also one that does not report itself); `None` if it is gone.
 pub fn observe(pid: i32) -> Option<SchedOutcome> {
@@ -394,6 +421,40 @@ pub fn this_thread_is_realtime() -> bool {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_lowered_thread_is_nice_and_off_the_avoided_cpu_when_another_remains() {
+        let (nice, cpus) = std::thread::spawn(|| {
+            lower_this_thread(19, &[0]);
+            // SAFETY: getpriority reads this thread's nice value.
+            let nice = unsafe { libc::getpriority(libc::PRIO_PROCESS, libc::gettid() as _) };
+            (nice, observe_thread_cpus())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(nice, 19);
+        let all = observe(std::process::id() as i32).unwrap().cpus;
+        if all.len() > 1 {
+            assert!(!cpus.contains(&0), "CPU 0 avoided: {cpus:?}");
+            assert_eq!(cpus.len(), all.len() - 1);
+        } else {
+            assert_eq!(cpus, all, "the only CPU is kept");
+        }
+    }
+
+    fn observe_thread_cpus() -> Vec<usize> {
+        // SAFETY: sched_getaffinity fills the set we own; CPU_ISSET reads within it.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            assert_eq!(
+                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+                0
+            );
+            (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect()
+        }
+    }
     use super::*;
 
     #[test]

@@ -8,7 +8,7 @@
 //!   each beside the host's floor (`floor`: a bare cyclic timer, and the `floor` ECU role).
 //! - `soak`: a long realtime run under stress bursts: misses, memory growth, drift.
 //! - `tail_sources`: the host's known latency-tail sources, read before `realtime` and `soak`.
-//! - `mcap`, `live` (`observe`): what trace.mcap and the live dashboard cost a run.
+//! - `mcap` (`observe`), `live` (`live`): what trace.mcap and the live dashboard cost a run.
 //! - `tune`: `tune` on Sc1 and the whole `tune-table` at their defaults.
 //!
 //! Not here: the code measured (`run`, `experiments`); benchmarks only drive it.
@@ -16,6 +16,7 @@
 pub mod floor;
 #[cfg(feature = "hosts")]
 pub mod hosts;
+pub mod live;
 pub mod lockstep;
 #[cfg(feature = "hosts")]
 pub mod netns;

@@ -1,19 +1,15 @@
-//! `bench mcap` and `bench live`: what watching a run costs, measured as a user meets it, by
-//! running `supervisor run` as a child process in pairs, interleaved (with, without; then
-//! without, with; ...), so a drift of the machine's load hits both sides alike.
-//!
-//! - `mcap`: a lockstep network run (default WLTC) with and without `--no-mcap`: wall time of
-//!   the whole command (start to exit, `trace.mcap` finished and indexed), medians.
-//! - `live`: a realtime run (default `scenarios/live.toml`, 60 s) plain and with `--live` in a
-//!   detached tmux session (a real terminal, 160x50): deadline misses and link p99 from each
-//!   run's `timing.json`, medians.
+//! `bench mcap`: what writing `trace.mcap` costs, measured as a user meets it, by running
+//! `supervisor run` as a child process in pairs, interleaved (with, without; then without,
+//! with; ...), so a drift of the machine's load hits both sides alike: a lockstep network run
+//! (default WLTC) with and without `--no-mcap`, wall time of the whole command (start to exit,
+//! `trace.mcap` finished and indexed), medians. `bench live` (`live.rs`) shares the helpers.
 
 use anyhow::{bail, Context, Result};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-fn median(xs: &mut [f64]) -> f64 {
+pub(super) fn median(xs: &mut [f64]) -> f64 {
     xs.sort_by(f64::total_cmp);
     let n = xs.len();
     if n % 2 == 1 {
@@ -48,7 +44,7 @@ fn run_child(exe: &Path, scenario: &Path, out: &Path, extra: &[&str]) -> Result<
     Ok(wall_s)
 }
 
-fn work_dir(tag: &str) -> Result<tempfile::TempDir> {
+pub(super) fn work_dir(tag: &str) -> Result<tempfile::TempDir> {
     Ok(tempfile::Builder::new()
         .prefix(&format!("cosim-bench-{tag}-"))
         .tempdir()?)
@@ -89,202 +85,6 @@ pub fn mcap(exe: &Path, scenario: &Path, reps: usize) -> Result<()> {
     println!("| median | --no-mcap | {wo:.2} | |");
     println!(
         "mcap_overhead_pct={overhead_pct:.1} wall_with_s={w:.2} wall_without_s={wo:.2} reps={reps}"
-    );
-    Ok(())
-}
-
-/// What `bench live` reads from one realtime run's `timing.json`.
-#[derive(Debug, Clone, Copy)]
-struct RtFigures {
-    misses: u64,
-    p99_p2c_us: f64,
-    p99_c2p_us: f64,
-    p99_s2a_us: f64,
-}
-
-fn rt_figures(out: &Path) -> Result<RtFigures> {
-    let path = out.join("timing.json");
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let v: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-    let rt = &v["realtime"];
-    let p99 = |link: &str| {
-        rt["links"][link]["p99_us"]
-            .as_f64()
-            .with_context(|| format!("{}: no realtime.links.{link}.p99_us", path.display()))
-    };
-    Ok(RtFigures {
-        misses: rt["deadline_misses"]
-            .as_u64()
-            .with_context(|| format!("{}: no realtime.deadline_misses", path.display()))?,
-        p99_p2c_us: p99("plant_to_controller")?,
-        p99_c2p_us: p99("controller_to_plant")?,
-        p99_s2a_us: p99("sensor_to_actuator")?,
-    })
-}
-
-/// A tmux server of our own (its own socket), killed on drop.
-struct Tmux {
-    socket: String,
-}
-
-impl Tmux {
-    fn new() -> Result<Self> {
-        let ok = Command::new("tmux")
-            .arg("-V")
-            .output()
-            .is_ok_and(|o| o.status.success());
-        if !ok {
-            bail!("bench live needs tmux (a terminal for the dashboard): apt-get install tmux");
-        }
-        Ok(Self {
-            socket: format!("cosim-bench-live-{}", std::process::id()),
-        })
-    }
-
-    fn cmd(&self) -> Command {
-        let mut c = Command::new("tmux");
-        c.arg("-L").arg(&self.socket);
-        c
-    }
-
-    /// Runs `shell` in a detached 160x50 session and waits until it exits.
-    fn run(&self, shell: &str, limit: Duration) -> Result<()> {
-        let st = self
-            .cmd()
-            .args([
-                "new-session",
-                "-d",
-                "-s",
-                "live",
-                "-x",
-                "160",
-                "-y",
-                "50",
-                shell,
-            ])
-            .status()
-            .context("starting tmux")?;
-        if !st.success() {
-            bail!("tmux new-session failed ({st})");
-        }
-        let started = Instant::now();
-        while self
-            .cmd()
-            .args(["has-session", "-t", "live"])
-            .stderr(Stdio::null())
-            .status()?
-            .success()
-        {
-            if started.elapsed() > limit {
-                bail!("the --live run did not end within {limit:?}");
-            }
-            std::thread::sleep(Duration::from_millis(200));
-        }
-        Ok(())
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        let _ = self.cmd().arg("kill-server").stderr(Stdio::null()).status();
-        // tmux leaves its socket file behind when the server ends; the bench owns that name.
-        let _ = std::fs::remove_file(tmux_socket_path(&self.socket));
-    }
-}
-
-/// Where tmux puts the socket of `-L name`: $TMUX_TMPDIR (or /tmp)/tmux-<uid>/name.
-fn tmux_socket_path(name: &str) -> std::path::PathBuf {
-    use std::os::unix::fs::MetadataExt;
-    let uid = std::fs::metadata("/proc/self")
-        .map(|m| m.uid())
-        .unwrap_or(0);
-    let base = std::env::var_os("TMUX_TMPDIR").unwrap_or_else(|| "/tmp".into());
-    std::path::Path::new(&base)
-        .join(format!("tmux-{uid}"))
-        .join(name)
-}
-
-fn shell_quote(p: &Path) -> String {
-    format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
-}
-
-/// `bench live`: `reps` interleaved pairs of the realtime run plain and with `--live`.
-pub fn live(exe: &Path, scenario: &Path, reps: usize) -> Result<()> {
-    let tmux = Tmux::new()?;
-    let tmp = work_dir("live")?;
-    let limit = Duration::from_secs(600);
-    println!(
-        "{}: realtime run plain and with --live (tmux 160x50); link latency p99 (us) from timing.json",
-        scenario.display()
-    );
-    println!("| rep | run | deadline misses | plant->controller | controller->plant | sensor->actuator |");
-    println!("|---|---|---|---|---|---|");
-    let mut runs: [Vec<RtFigures>; 2] = [Vec::new(), Vec::new()];
-    for rep in 0..reps {
-        let order: [bool; 2] = if rep % 2 == 0 {
-            [false, true]
-        } else {
-            [true, false]
-        };
-        for live in order {
-            let out: PathBuf = tmp.path().join(format!("r{rep}-{live}"));
-            if live {
-                let shell = format!(
-                    "{} run {} --out {} --live",
-                    shell_quote(exe),
-                    shell_quote(scenario),
-                    shell_quote(&out)
-                );
-                tmux.run(&shell, limit)?;
-            } else {
-                run_child(exe, scenario, &out, &[])?;
-            }
-            let f = rt_figures(&out).with_context(|| {
-                format!(
-                    "the {} run of rep {rep} left no timing (did it fail?)",
-                    if live { "--live" } else { "plain" }
-                )
-            })?;
-            let label = if live { "--live" } else { "plain" };
-            println!(
-                "| {rep} | {label} | {} | {:.0} | {:.0} | {:.0} |",
-                f.misses, f.p99_p2c_us, f.p99_c2p_us, f.p99_s2a_us
-            );
-            runs[live as usize].push(f);
-            let _ = std::fs::remove_dir_all(&out);
-        }
-    }
-    let med = |v: &[RtFigures], f: fn(&RtFigures) -> f64| {
-        median(&mut v.iter().map(f).collect::<Vec<_>>())
-    };
-    let mut ratio = Vec::new();
-    for (i, label) in ["plain", "--live"].iter().enumerate() {
-        let v = &runs[i];
-        println!(
-            "| median | {label} | {} | {:.0} | {:.0} | {:.0} |",
-            med(v, |f| f.misses as f64),
-            med(v, |f| f.p99_p2c_us),
-            med(v, |f| f.p99_c2p_us),
-            med(v, |f| f.p99_s2a_us)
-        );
-        ratio.push(med(v, |f| f.p99_s2a_us));
-    }
-    let total = |v: &[RtFigures]| v.iter().map(|f| f.misses).sum::<u64>();
-    let worst_link_ratio = [
-        (|f: &RtFigures| f.p99_p2c_us) as fn(&RtFigures) -> f64,
-        |f| f.p99_c2p_us,
-        |f| f.p99_s2a_us,
-    ]
-    .iter()
-    .map(|g| med(&runs[1], *g) / med(&runs[0], *g))
-    .fold(0.0, f64::max);
-    println!(
-        "misses_plain={} misses_live={} p99_s2a_ratio={:.2} worst_link_p99_ratio={worst_link_ratio:.2} reps={reps}",
-        total(&runs[0]),
-        total(&runs[1]),
-        ratio[1] / ratio[0]
     );
     Ok(())
 }

@@ -24,7 +24,7 @@ pub enum BenchTarget {
     /// (uses --scenario, --reps).
     Mcap,
     /// A realtime run (default scenarios/live.toml) plain and with --live in tmux: deadline
-    /// misses and link p99 (uses --scenario, --reps).
+    /// misses, link p99 per pair and pooled (uses --scenario, --reps, --from-pair, --log).
     Live,
 }
 
@@ -58,9 +58,18 @@ pub struct LockstepBenchArgs {
     /// `bench mcap|live`: the scenario to run (default scenarios/wltc3b.toml, scenarios/live.toml).
     #[arg(long)]
     scenario: Option<std::path::PathBuf>,
-    /// `bench mcap|live`: interleaved pairs of runs (medians are reported).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=50))]
+    /// `bench mcap|live`: interleaved pairs of runs (medians are reported; `live` with --log:
+    /// 0 only summarises the log).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(0..=50))]
     reps: u64,
+    /// `bench live`: number of the first pair (a chunk after earlier ones: its parity decides
+    /// which run of a pair goes first).
+    #[arg(long, default_value_t = 0)]
+    from_pair: usize,
+    /// `bench live`: append every run to this file (JSON lines) and summarise every run in it,
+    /// so a long measurement can be taken in chunks.
+    #[arg(long)]
+    log: Option<std::path::PathBuf>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -107,8 +116,20 @@ fn observe(what: BenchTarget, a: LockstepBenchArgs) -> Result<()> {
     }
     let reps = a.reps as usize;
     if live {
-        bench::observe::live(&exe, &scenario, reps)
+        if reps == 0 && a.log.is_none() {
+            anyhow::bail!("bench live --reps 0 summarises a --log FILE of earlier runs; pass --log or --reps N >= 1");
+        }
+        bench::live::live(&bench::live::LiveBench {
+            exe: &exe,
+            scenario: &scenario,
+            pairs: reps,
+            from_pair: a.from_pair,
+            log: a.log.as_deref(),
+        })
     } else {
+        if reps == 0 {
+            anyhow::bail!("bench mcap --reps 0: expected at least one pair");
+        }
         bench::observe::mcap(&exe, &scenario, reps)
     }
 }

@@ -119,7 +119,8 @@ pub fn run(args: RunArgs) -> Result<()> {
     bus::port::install_termination_handler();
     if args.live {
         let (mut handle, view) = crate::run::live::channel(&sc, args.rtf);
-        let dashboard = Dashboard::start(view, &args.out)?;
+        let chain_cpus = crate::run::network::sched::chain_cpus(&sc, opts.pin);
+        let dashboard = Dashboard::start(view, &args.out, chain_cpus)?;
         handle.on_close(move || drop(dashboard));
         ro.live = Some(handle);
     }

@@ -2,6 +2,11 @@
 //! 10 times a second on its own thread from the [`LiveView`] the supervisor feeds; keys go back
 //! as [`UserCommand`]s. It reads only what the supervisor collects anyway and never blocks it.
 //!
+//! Kept out of the ECUs' way: the thread runs at nice 19 and off the CPUs a run pins its chain
+//! to; a frame is drawn only when something changed, from a bounded copy of the state (at most
+//! a few hundred plot points, the since-start percentiles once a second), and ratatui's layout
+//! cache keeps the constraint solver out of the steady state (measured in docs/observe.md).
+//!
 //! The terminal (raw mode, alternate screen, hidden cursor) is restored on every way out: the
 //! normal end and an error (the [`Dashboard`] guard's drop), a panic on any thread (a panic
 //! hook), SIGINT/SIGTERM (the supervisor ends the run, then the guard drops; in raw mode Ctrl-C
@@ -27,6 +32,9 @@ use std::time::{Duration, Instant};
 
 /// Redraw period (about 10 Hz).
 pub const FRAME: Duration = Duration::from_millis(100);
+/// The drawing thread's nice value: the lowest time-sharing priority, behind the recording
+/// loop (the ECUs of a realtime run, under SCHED_FIFO, preempt it anyway).
+const NICE: i32 = 19;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DashboardError {
@@ -121,7 +129,13 @@ pub struct Dashboard {
 impl Dashboard {
     /// Takes over the terminal and starts drawing `view`; stderr goes to `out`/[`LOG_FILE`]
     /// meanwhile. Refuses without a terminal.
-    pub fn start(view: LiveView, out: &Path) -> Result<Self, DashboardError> {
+    /// Its thread runs at the lowest time-sharing priority (nice [`NICE`]) and off
+    /// `chain_cpus`, the CPUs the run pins its ECUs to.
+    pub fn start(
+        view: LiveView,
+        out: &Path,
+        chain_cpus: Vec<usize>,
+    ) -> Result<Self, DashboardError> {
         if !std::io::stdout().is_terminal() {
             return Err(DashboardError::NoTerminal("standard output"));
         }
@@ -149,6 +163,7 @@ impl Dashboard {
         let thread = std::thread::Builder::new()
             .name("dashboard".into())
             .spawn(move || {
+                bus::rt_sched::lower_this_thread(NICE, &chain_cpus);
                 if let Err(e) = draw_loop(term, &view, &flag) {
                     restore_terminal();
                     tracing::error!("dashboard stopped: {e}");
@@ -176,29 +191,52 @@ impl Drop for Dashboard {
 
 type Term = Terminal<CrosstermBackend<std::io::Stdout>>;
 
-/// Draws every [`FRAME`] and handles keys until `stop`.
+/// Draws at most every [`FRAME`], and only when something changed (the run's state, the CPU
+/// shares, a key, the terminal's size), and handles keys until `stop`.
 fn draw_loop(mut term: Term, view: &LiveView, stop: &AtomicBool) -> std::io::Result<()> {
     let mut ui = view::Ui::default();
     let mut procs = procs::ProcStats::default();
+    let mut since = view::SinceStart::default();
+    let mut shown: Option<view::Snapshot> = None;
+    // A key or a resize: draw at once, from a fresh copy.
+    let mut dirty = true;
     let mut next_frame = Instant::now();
     while !stop.load(Ordering::SeqCst) {
         let now = Instant::now();
         if now >= next_frame {
-            let snap = view.read(|st| view::Snapshot::of(st, ui.window_s));
-            procs.refresh(&snap.ecus);
-            term.draw(|f| view::draw(f, &snap, &procs, &ui))?;
+            let drawn = shown.as_ref().filter(|_| !dirty).map(|s| s.version);
+            let fresh = view.read(|st| {
+                (drawn != Some(st.version)).then(|| view::Snapshot::of(st, ui.window_s, &mut since))
+            });
+            let changed = fresh.is_some();
+            if let Some(s) = fresh {
+                shown = Some(s);
+            }
+            if let Some(snap) = &shown {
+                let sampled = procs.refresh(&snap.ecus);
+                if changed || sampled || dirty {
+                    term.draw(|f| view::draw(f, snap, &procs, &ui))?;
+                }
+            }
+            dirty = false;
             next_frame = now + FRAME;
         }
         let wait = next_frame.saturating_duration_since(Instant::now());
         if event::poll(wait)? {
-            if let Event::Key(k) = event::read()? {
-                if k.kind != KeyEventKind::Release {
+            match event::read()? {
+                Event::Key(k) if k.kind != KeyEventKind::Release => {
                     let n = view.read(|st| st.controllers.len());
                     if let Some(cmd) = key_command(&mut ui, k.code, k.modifiers, n) {
                         view.send(cmd);
                     }
+                    dirty = true;
                     next_frame = Instant::now();
                 }
+                Event::Resize(..) => {
+                    dirty = true;
+                    next_frame = Instant::now();
+                }
+                _ => {}
             }
         }
     }

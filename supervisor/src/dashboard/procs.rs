@@ -48,10 +48,10 @@ fn scheduler(pid: i32) -> String {
 }
 
 impl ProcStats {
-    /// Samples the running ECUs of `ecus` once a [`PERIOD`].
-    pub fn refresh(&mut self, ecus: &[EcuStatus]) {
+    /// Samples the running ECUs of `ecus` once a [`PERIOD`]; true when it did.
+    pub fn refresh(&mut self, ecus: &[EcuStatus]) -> bool {
         if self.sampled.is_some_and(|t| t.elapsed() < PERIOD) {
-            return;
+            return false;
         }
         self.sampled = Some(Instant::now());
         // SAFETY: sysconf has no preconditions.
@@ -70,6 +70,7 @@ impl ProcStats {
             }
             self.sched.insert(e.pid, scheduler(e.pid));
         }
+        true
     }
 }
 

@@ -34,6 +34,8 @@ impl Default for Ui {
 
 /// A copy of what one frame shows, taken under the lock and drawn after it is released.
 pub struct Snapshot {
+    /// [`LiveState::version`] it was taken at.
+    pub version: u64,
     pub title: String,
     pub realtime: bool,
     pub last: Option<Sample>,
@@ -59,16 +61,44 @@ pub struct Snapshot {
 
 /// Plot points kept per series (about two per terminal column of a wide terminal).
 const PLOT_POINTS: usize = 400;
+/// Events a frame lists at most.
+const EVENTS_SHOWN: usize = 30;
+
+/// The since-start percentiles of the three links, recomputed only when a second has rolled
+/// or the run ended (each is a pass over a whole histogram, under the state's lock).
+#[derive(Default)]
+pub struct SinceStart {
+    at: Option<(u64, bool)>,
+    pct: [Percentiles; 3],
+}
+
+impl SinceStart {
+    fn of(&mut self, st: &LiveState) -> [Percentiles; 3] {
+        let key = (st.p2c.rolls, matches!(st.phase, Phase::Ended { .. }));
+        if self.at != Some(key) {
+            self.at = Some(key);
+            self.pct = [&st.p2c, &st.c2p, &st.s2a].map(|w| w.since_start.percentiles());
+        }
+        self.pct
+    }
+}
 
 impl Snapshot {
-    pub fn of(st: &LiveState, window_s: f64) -> Self {
+    /// Bounded work whatever the run's length: under twice [`PLOT_POINTS`] points per series,
+    /// [`EVENTS_SHOWN`] events, and the since-start percentiles once a second.
+    pub fn of(st: &LiveState, window_s: f64, since: &mut SinceStart) -> Self {
         let last = st.last().copied();
         let t_end = last.map_or(window_s, |s| s.t_s.max(window_s));
         let t_start = t_end - window_s;
-        let shown: Vec<&Sample> = st.rows.iter().filter(|s| s.t_s >= t_start).collect();
-        let every = (shown.len() / PLOT_POINTS).max(1);
+        // Rows are in time order: the window is a tail found by bisection.
+        let first = st.rows.partition_point(|s| s.t_s < t_start);
+        let every = ((st.rows.len() - first) / PLOT_POINTS).max(1);
         let pick = |f: fn(&Sample) -> f64| -> Vec<(f64, f64)> {
-            shown.iter().step_by(every).map(|s| (s.t_s, f(s))).collect()
+            st.rows
+                .range(first..)
+                .step_by(every)
+                .map(|s| (s.t_s, f(s)))
+                .collect()
         };
         let speed = pick(|s| s.y.v_mps);
         let reference = pick(|s| s.env.v_ref_mps);
@@ -84,7 +114,9 @@ impl Snapshot {
             },
             TimeMode::Realtime => "realtime".into(),
         };
+        let [p2c, c2p, s2a] = since.of(st);
         Self {
+            version: st.version,
             title: format!(" cosim · {} · {mode} ", st.scenario),
             realtime: st.mode == TimeMode::Realtime,
             last,
@@ -93,28 +125,16 @@ impl Snapshot {
             t_range: (t_start.max(0.0), t_end),
             v_max: (v_max * 1.1).ceil(),
             links: vec![
-                (
-                    "plant -> controller",
-                    st.p2c.last_second,
-                    st.p2c.since_start.percentiles(),
-                ),
-                (
-                    "controller -> plant",
-                    st.c2p.last_second,
-                    st.c2p.since_start.percentiles(),
-                ),
-                (
-                    "sensor -> actuator",
-                    st.s2a.last_second,
-                    st.s2a.since_start.percentiles(),
-                ),
+                ("plant -> controller", st.p2c.last_second, p2c),
+                ("controller -> plant", st.c2p.last_second, c2p),
+                ("sensor -> actuator", st.s2a.last_second, s2a),
             ],
             misses: st.misses,
             rejected: st.rejected,
             ecus: st.ecus.clone(),
             controllers: st.controllers.clone(),
             names: st.names.clone(),
-            events: st.events.iter().rev().take(30).cloned().collect(),
+            events: st.events.iter().rev().take(EVENTS_SHOWN).cloned().collect(),
             phase: st.phase.clone(),
             paused: st.paused,
             notice: st.notice.clone(),
@@ -431,4 +451,45 @@ fn event_list(s: &Snapshot, area: Rect) -> List<'_> {
         " events (newest first; lockstep: steps of simulated time) "
     };
     List::new(items).block(Block::default().borders(Borders::ALL).title(title))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::RecordSink;
+    use crate::run::live::channel;
+    use crate::run::live::fixtures::{sample, scenario};
+
+    #[test]
+    fn a_snapshot_is_bounded_and_recomputes_the_since_start_figures_once_a_second() {
+        let (handle, view) = channel(&scenario(), None);
+        let mut feed = handle.feed();
+        // A minute of rows (more than a frame plots), every one 10 us sensor -> actuator.
+        for k in 0..6000 {
+            feed.row(&sample(k, 1 + k * 10_000_000, 10_000), "a")
+                .unwrap();
+        }
+        let mut since = SinceStart::default();
+        let s = view.read(|st| Snapshot::of(st, 600.0, &mut since));
+        assert!(
+            (PLOT_POINTS / 2..=2 * PLOT_POINTS).contains(&s.speed.len()),
+            "{} points",
+            s.speed.len()
+        );
+        assert_eq!(s.speed.len(), s.reference.len());
+        assert_eq!(s.links[2].2.samples, 6000);
+        // A row within the same second: the frame's copy moves, the since-start figures wait.
+        feed.row(&sample(6000, 60_000_000_001, 900_000), "a")
+            .unwrap();
+        let s = view.read(|st| Snapshot::of(st, 30.0, &mut since));
+        assert_eq!(s.links[2].2.samples, 6000, "not recomputed within a second");
+        assert!(s.speed.len() <= 2 * PLOT_POINTS && s.t_range.1 > 59.9);
+        // The next second rolls: recomputed, the 900 us row included.
+        feed.row(&sample(6001, 61_000_000_001, 10_000), "a")
+            .unwrap();
+        let s = view.read(|st| Snapshot::of(st, 30.0, &mut since));
+        assert_eq!(s.links[2].2.samples, 6002);
+        assert!(s.links[2].2.max_us > 800.0);
+        assert!(s.version > 6000);
+    }
 }

@@ -36,6 +36,11 @@ impl Latency {
         self.0.saturating_record(ns.max(1));
     }
 
+    /// Empties the distribution, keeping its storage (no new allocation).
+    pub fn reset(&mut self) {
+        self.0.reset();
+    }
+
     /// (lower edge us, upper edge us, count) of log-spaced bins (4 per octave) with samples.
     pub fn histogram_us(&self) -> Vec<(f64, f64, u64)> {
         let mut out = Vec::new();

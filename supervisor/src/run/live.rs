@@ -36,6 +36,9 @@ pub struct LinkWindow {
     pub since_start: Latency,
     this_second: Latency,
     pub last_second: Percentiles,
+    /// Whole seconds rolled so far: a view recomputes `since_start`'s percentiles only when
+    /// this moves (once a second), not every frame.
+    pub rolls: u64,
 }
 
 impl LinkWindow {
@@ -48,7 +51,8 @@ impl LinkWindow {
 
     fn roll(&mut self) {
         self.last_second = self.this_second.percentiles();
-        self.this_second = Latency::default();
+        self.this_second.reset();
+        self.rolls += 1;
     }
 }
 
@@ -97,6 +101,8 @@ pub struct LiveState {
     pub paused: bool,
     /// Last note for the user (a refused key, a swap asked for).
     pub notice: Option<String>,
+    /// Counts every change: a view redraws only when it moved.
+    pub version: u64,
     second_start_ns: u64,
 }
 
@@ -122,6 +128,7 @@ impl LiveState {
             rtf,
             paused: false,
             notice: None,
+            version: 0,
             second_start_ns: 0,
         }
     }
@@ -132,6 +139,7 @@ impl LiveState {
     }
 
     fn add_row(&mut self, s: &Sample) {
+        self.version += 1;
         if self.rows.len() == ROWS_KEPT {
             self.rows.pop_front();
         }
@@ -157,6 +165,7 @@ impl LiveState {
     }
 
     fn add_event(&mut self, e: &Event) {
+        self.version += 1;
         match &e.kind {
             EventKind::DeadlineMiss { .. } => self.misses = (self.misses.0 + 1, Some(e.step)),
             EventKind::Fault { what, .. } if what.contains("rejected") => {
@@ -241,7 +250,18 @@ impl LiveHandle {
 
     /// Changes the state (ECU list, pause flag, notices) from the supervision loop.
     pub fn update(&self, f: impl FnOnce(&mut LiveState)) {
-        f(&mut lock(&self.state));
+        let mut st = lock(&self.state);
+        f(&mut st);
+        st.version += 1;
+    }
+
+    /// Sets the ECU list (a change only if it differs: the list is refreshed every 200 ms).
+    pub fn set_ecus(&self, ecus: Vec<EcuStatus>) {
+        let mut st = lock(&self.state);
+        if st.ecus != ecus {
+            st.ecus = ecus;
+            st.version += 1;
+        }
     }
 }
 
@@ -275,17 +295,29 @@ impl RecordSink for LiveFeed {
         Ok(())
     }
     fn close(&mut self, complete: bool) -> std::io::Result<()> {
-        lock(&self.0).phase = Phase::Ended { complete };
+        let mut st = lock(&self.0);
+        st.phase = Phase::Ended { complete };
+        st.version += 1;
         Ok(())
     }
 }
 
+/// Test fixtures for views: a one-controller scenario, and a row with a publication stamp and
+/// a sensor -> actuator latency.
 #[cfg(test)]
-mod tests {
+pub(crate) mod fixtures {
     use super::*;
     use crate::sample::RowStamps;
 
-    fn sample(step: u64, sent_ns: u64, s2a_ns: u64) -> Sample {
+    pub fn scenario() -> Scenario {
+        Scenario::parse(
+            "name = \"x\"\nduration_s = 1.0\n[reference]\nkind = \"step\"\nat_s = 0.5\nfrom_mps = 0.0\nto_mps = 1.0\n[controllers.a]\nkind = \"pid\"\nkp = 1.0\nki = 0.0\nkd = 0.0\n",
+            std::path::Path::new("x.toml"),
+        )
+        .unwrap()
+    }
+
+    pub fn sample(step: u64, sent_ns: u64, s2a_ns: u64) -> Sample {
         Sample {
             step,
             t_s: step as f64 * 0.01,
@@ -300,15 +332,16 @@ mod tests {
             },
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::{sample, scenario};
+    use super::*;
 
     #[test]
     fn the_last_second_window_rolls_on_the_rows_host_clock() {
-        let sc = Scenario::parse(
-            "name = \"x\"\nduration_s = 1.0\n[reference]\nkind = \"step\"\nat_s = 0.5\nfrom_mps = 0.0\nto_mps = 1.0\n[controllers.a]\nkind = \"pid\"\nkp = 1.0\nki = 0.0\nkd = 0.0\n",
-            std::path::Path::new("x.toml"),
-        )
-        .unwrap();
-        let (handle, view) = channel(&sc, None);
+        let (handle, view) = channel(&scenario(), None);
         let mut feed = handle.feed();
         // First second: 100 rows at 10 us; then one row a second later at 500 us rolls it.
         for k in 0..100 {
@@ -327,6 +360,8 @@ mod tests {
         .unwrap();
         view.read(|st| {
             assert_eq!(st.s2a.last_second.samples, 100);
+            assert_eq!(st.s2a.rolls, 1, "one whole second rolled");
+            assert_eq!(st.version, 102, "every row and event is a change");
             assert!((st.s2a.last_second.max_us - 10.0).abs() < 0.1);
             let all = st.s2a.since_start.percentiles();
             assert_eq!(all.samples, 101);

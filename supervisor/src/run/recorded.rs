@@ -55,17 +55,17 @@ impl Default for RecordOptions {
     }
 }
 
-/// `chain_cpu`: the CPU a lockstep network run pins its chain to (the MCAP writer stays off it).
+/// `chain_cpus`: the CPUs a network run pins its chain to (the MCAP writer stays off them).
 fn create_recorder(
     sc: &Scenario,
     out: &Path,
     ro: &RecordOptions,
-    chain_cpu: Option<usize>,
+    chain_cpus: &[usize],
 ) -> Result<Recorder> {
     let mut rec = Recorder::create(out, sc)
         .with_context(|| format!("creating output directory {}", out.display()))?;
     if ro.mcap {
-        let mcap = McapTrace::create(out, sc, chain_cpu)
+        let mcap = McapTrace::create(out, sc, chain_cpus)
             .with_context(|| format!("creating {}", out.join(MCAP_FILE).display()))?;
         rec.add_sink(Box::new(mcap));
     }
@@ -109,7 +109,7 @@ pub fn in_process(sc: &Scenario, out: &Path, ro: &RecordOptions) -> Result<()> {
     check_in_process(sc)?;
     bus::port::install_termination_handler();
     let started = Instant::now();
-    let mut rec = create_recorder(sc, out, ro, None)?;
+    let mut rec = create_recorder(sc, out, ro, &[])?;
     let mut io_error = None;
     let mut steps = Latency::default();
     let mut last = Instant::now();
@@ -254,8 +254,8 @@ pub fn network(
         print_realtime_banner(sc, opts);
     }
     let started = Instant::now();
-    let chain_cpu = opts.pin.filter(|_| sc.timing.mode == TimeMode::Lockstep);
-    let mut rec = create_recorder(sc, out, &ro, chain_cpu)?;
+    let chain_cpus = network::sched::chain_cpus(sc, opts.pin);
+    let mut rec = create_recorder(sc, out, &ro, &chain_cpus)?;
     let observe = Observe {
         rtf: ro.rtf,
         live: ro.live.as_ref(),

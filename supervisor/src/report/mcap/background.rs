@@ -4,8 +4,8 @@
 //! waits on it once a buffer is full. JSON formatting and LZ4 for five messages a row cost
 //! several microseconds, so the sink only copies each row (a `Sample` is plain data) into a
 //! batch and hands full batches over a bounded channel to the writer thread, which does the
-//! rest at a lower scheduling priority (nice 10) and, in a pinned lockstep run, off the
-//! chain's CPU: it takes CPU the ECUs leave, and when it falls behind the channel's bound
+//! rest at a lower scheduling priority (nice 10) and, in a run that pins its chain, off the
+//! chain's CPUs: it takes CPU the ECUs leave, and when it falls behind the channel's bound
 //! holds memory flat by making the recorder wait.
 
 use super::{LogTime, McapWriter, TraceRow, MCAP_FILE};
@@ -24,7 +24,7 @@ const BATCH: usize = 256;
 /// waits for the writer.
 const QUEUE: usize = 64;
 /// The writer thread's nice value: below the ECUs and the recording thread.
-const WRITER_NICE: libc::c_int = 10;
+const WRITER_NICE: i32 = 10;
 
 // Rows are nearly every record: boxing them to shrink the rare events' slots would cost an
 // allocation per row.
@@ -45,9 +45,9 @@ pub struct McapTrace {
 
 impl McapTrace {
     /// `trace.mcap` in `dir` for a run of `sc` (the file is created here, so a bad path fails
-    /// at once). `off_cpu`: a CPU the writer keeps off (a lockstep run's pinned chain), when
-    /// the process may use another.
-    pub fn create(dir: &Path, sc: &Scenario, off_cpu: Option<usize>) -> std::io::Result<Self> {
+    /// at once). `off_cpus`: the CPUs the writer keeps off (those the run pins its chain to),
+    /// when the process may use another.
+    pub fn create(dir: &Path, sc: &Scenario, off_cpus: &[usize]) -> std::io::Result<Self> {
         let log_time = match sc.timing.mode {
             TimeMode::Lockstep => LogTime::Simulated,
             TimeMode::Realtime => LogTime::Wall,
@@ -56,10 +56,11 @@ impl McapTrace {
         let ts_ns = (sc.ts_s * 1e9).round() as u64;
         let w = McapWriter::create(&dir.join(MCAP_FILE), log_time, ts_ns, meta)?;
         let (tx, rx) = sync_channel::<Vec<Record>>(QUEUE);
+        let off_cpus = off_cpus.to_vec();
         let worker = std::thread::Builder::new()
             .name("mcap".into())
             .spawn(move || {
-                lower_this_thread(off_cpu);
+                bus::rt_sched::lower_this_thread(WRITER_NICE, &off_cpus);
                 let path = w.path().to_path_buf();
                 write_batches(w, rx.iter())
                     .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))
@@ -104,32 +105,6 @@ impl McapTrace {
             Some(Err(_)) => Err(std::io::Error::other(format!(
                 "{MCAP_FILE}: the writer thread panicked"
             ))),
-        }
-    }
-}
-
-/// Gives the calling thread a lower priority and, if it may run elsewhere, keeps it off
-/// `off_cpu`. Best effort: a refusal leaves the thread as it was.
-fn lower_this_thread(off_cpu: Option<usize>) {
-    // SAFETY: setpriority and sched_{get,set}affinity on this thread only (id 0 or gettid),
-    // with a cpu_set_t we own; CPU_* touch bits within it (cpu < CPU_SETSIZE is checked).
-    unsafe {
-        libc::setpriority(
-            libc::PRIO_PROCESS,
-            libc::gettid() as libc::id_t,
-            WRITER_NICE,
-        );
-        let Some(cpu) = off_cpu.filter(|&c| c < libc::CPU_SETSIZE as usize) else {
-            return;
-        };
-        let size = std::mem::size_of::<libc::cpu_set_t>();
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, size, &mut set) != 0 {
-            return;
-        }
-        libc::CPU_CLR(cpu, &mut set);
-        if libc::CPU_COUNT(&set) > 0 {
-            libc::sched_setaffinity(0, size, &set);
         }
     }
 }

@@ -11,6 +11,8 @@ use bus::lockstep::Role;
 use bus::rt_sched::{RoleCpus, SchedOutcome, SchedPolicy, SchedRequest, SchedSpec};
 use std::path::{Path, PathBuf};
 
+use crate::scenario::{Scenario, TimeMode};
+
 /// Priority above the base of each role.
 fn priority_offset(role: Role, active: usize) -> i32 {
     match role {
@@ -40,6 +42,26 @@ pub fn request(spec: &SchedSpec, role: Role, active: usize) -> SchedRequest {
         },
         cpus: role_cpus(&spec.cpus, role, active),
     }
+}
+
+/// The CPUs a network run of `sc` pins its chain to: a lockstep run's `--pin` CPU, a realtime
+/// run's `[timing.cpus]` lists together; empty when nothing is pinned. The supervisor's helper
+/// threads (the MCAP writer, the live dashboard) keep off them.
+pub fn chain_cpus(sc: &Scenario, pin: Option<usize>) -> Vec<usize> {
+    let mut cpus: Vec<usize> = match sc.timing.mode {
+        TimeMode::Lockstep => pin.into_iter().collect(),
+        TimeMode::Realtime => {
+            let c = sc.sched().cpus;
+            [c.plant, c.active, c.standby, c.disturbance]
+                .into_iter()
+                .flatten()
+                .flatten()
+                .collect()
+        }
+    };
+    cpus.sort_unstable();
+    cpus.dedup();
+    cpus
 }
 
 /// What the ECU with `config` and `pid` runs with: its own report (which names what was

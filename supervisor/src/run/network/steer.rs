@@ -141,7 +141,7 @@ impl<'a> Steer<'a> {
                     exit: p.exit.map(|(e, _)| e.to_string()),
                 })
                 .collect();
-            live.update(|st| st.ecus = ecus);
+            live.set_ecus(ecus);
         }
     }
 
