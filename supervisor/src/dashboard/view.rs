@@ -479,7 +479,7 @@ mod tests {
         assert_eq!(s.speed.len(), s.reference.len());
         assert_eq!(s.links[2].2.samples, 6000);
         // A row within the same second: the frame's copy moves, the since-start figures wait.
-        feed.row(&sample(6000, 60_000_000_001, 900_000), "a")
+        feed.row(&sample(6000, 59_995_000_001, 900_000), "a")
             .unwrap();
         let s = view.read(|st| Snapshot::of(st, 30.0, &mut since));
         assert_eq!(s.links[2].2.samples, 6000, "not recomputed within a second");
