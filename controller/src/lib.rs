@@ -101,6 +101,15 @@ struct GainsFile {
 #[derive(Deserialize)]
 struct TableFile {
     table: GainTable,
+    #[serde(default)]
+    settings: TableFileSettings,
+}
+
+#[derive(Deserialize, Default)]
+struct TableFileSettings {
+    /// Tuned with a D filter in the loop (`tune-table --derivative-filter-s`); absent = unfiltered.
+    #[serde(default)]
+    derivative_filter_s: f64,
 }
 
 /// The part of an `identify` result file the baseline reads.
@@ -127,10 +136,13 @@ fn parse_gains(text: &str) -> Result<(PidGains, f64), String> {
     Ok((g, f.derivative_filter_s))
 }
 
-fn parse_table(text: &str) -> Result<GainTable, String> {
-    serde_json::from_str::<TableFile>(text)
-        .map(|f| f.table)
-        .map_err(|e| e.to_string())
+/// The table of a `tune-table` result and the D-filter time constant it was tuned with.
+fn parse_table(text: &str) -> Result<(GainTable, f64), String> {
+    let f: TableFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    let filter_s = f.settings.derivative_filter_s;
+    validate_derivative_filter("settings.derivative_filter_s", filter_s)
+        .map_err(|e| e.to_string())?;
+    Ok((f.table, filter_s))
 }
 
 fn parse_fopdt(text: &str) -> Result<Fopdt, String> {
@@ -207,10 +219,11 @@ impl ControllerSpec {
             "ga-pid-sc1" => fixed(SHIPPED_SC1, "gains/sc1.json"),
             "ga-pid-smooth" => fixed(SHIPPED_SC2_SMOOTH, "gains/sc2-smooth.json"),
             "ga-pid-robust" => fixed(SHIPPED_SC2_ROBUST, "gains/sc2-robust.json"),
-            "ga-pid-sc3" => parse_table(SHIPPED_TABLE).ok().map(|t| {
+            "ga-pid-sc3" => parse_table(SHIPPED_TABLE).ok().map(|(t, filter_s)| {
                 ControllerSpec::GaPid(GaPidSpec {
                     table: Some("(built in) scenarios/gain-table.json".into()),
                     table_data: Some(t),
+                    derivative_filter_s: filter_s,
                     ..Default::default()
                 })
             }),
@@ -281,7 +294,11 @@ impl ControllerSpec {
                     }
                 }
                 if let (Some(p), None) = (s.table.as_mut(), &s.table_data) {
-                    s.table_data = Some(load("table", p, base, parse_table)?);
+                    let (t, filter_s) = load("table", p, base, parse_table)?;
+                    s.table_data = Some(t);
+                    if s.derivative_filter_s == 0.0 {
+                        s.derivative_filter_s = filter_s;
+                    }
                 }
             }
             ControllerSpec::Baseline(s) => {

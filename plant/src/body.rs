@@ -63,16 +63,36 @@ pub struct Axles {
 }
 
 impl Axles {
+    /// The parts of [`Axles::normal_loads`] that depend only on the weight component
+    /// M g cos(theta) (constant while the slope is held).
+    pub fn static_loads(&self, weight_normal_n: f64) -> StaticLoads {
+        let l = self.cg_to_front_m + self.cg_to_rear_m;
+        StaticLoads {
+            weight_normal_n,
+            front_n: weight_normal_n * self.cg_to_rear_m / l,
+            min_n: 0.02 * weight_normal_n,
+        }
+    }
+
     /// Normal loads (front, rear) in N from the moment balance about the contact patches: the
     /// weight component M g cos(theta) split by the CG position, minus the pitch moment of the
     /// total ground force `fx_total_n` (acting at ground level against the body's inertia, drag
     /// and grade at CG height). Each load is kept >= 2 % of the weight (no wheel lift-off model).
-    pub fn normal_loads(&self, weight_normal_n: f64, fx_total_n: f64) -> (f64, f64) {
+    pub fn normal_loads(&self, w: StaticLoads, fx_total_n: f64) -> (f64, f64) {
         let l = self.cg_to_front_m + self.cg_to_rear_m;
         let transfer = fx_total_n * self.cg_height_m / l;
-        let min = 0.02 * weight_normal_n;
-        let front = (weight_normal_n * self.cg_to_rear_m / l - transfer).max(min);
-        let rear = (weight_normal_n - front).max(min);
-        (weight_normal_n - rear, rear)
+        let front = (w.front_n - transfer).max(w.min_n);
+        let rear = (w.weight_normal_n - front).max(w.min_n);
+        (w.weight_normal_n - rear, rear)
     }
+}
+
+/// The weight component M g cos(theta) and its static split ([`Axles::static_loads`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticLoads {
+    pub weight_normal_n: f64,
+    /// The front axle's share before the load transfer.
+    pub front_n: f64,
+    /// The least load an axle keeps (2 % of the weight).
+    pub min_n: f64,
 }

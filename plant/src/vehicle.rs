@@ -18,7 +18,7 @@
 
 use crate::actuator::{self, FirstOrder};
 use crate::battery::Battery;
-use crate::body::{Axles, Body};
+use crate::body::{Axles, Body, StaticLoads};
 use crate::brake::{self, BrakeBlending, REGEN_ADHESION_USE};
 use crate::drivetrain;
 use crate::energy::{EnergyLedger, SubstepFlows};
@@ -134,6 +134,37 @@ struct Model {
     aux_power_w: f64,
     regen_fade_mps: f64,
     blending: BrakeBlending,
+    /// R_w / sigma per axle (d kappa / d omega).
+    r_over_sigma: [f64; 2],
+}
+
+/// The last evaluation of eq 5 on one axle. A car held at rest sits on its tyre spring to the
+/// bit for many substeps (the wheel stuck, the slip state settled), and the magic formula's
+/// three transcendental calls would give the same numbers again; they are most of a substep's
+/// cost. Keyed by the bits of its inputs, so it returns exactly what the formula would.
+#[derive(Debug, Clone, Copy, Default)]
+struct TyreMemo {
+    key: Option<[u64; 2]>,
+    force: (f64, f64),
+}
+
+impl TyreMemo {
+    #[inline]
+    fn force(&mut self, tyre: &MagicFormula, kappa: f64, fz_n: f64) -> (f64, f64) {
+        let key = Some([kappa.to_bits(), fz_n.to_bits()]);
+        if self.key != key {
+            self.key = key;
+            self.force = tyre.force(kappa, fz_n);
+        }
+        self.force
+    }
+}
+
+/// What a substep needs of the held road input.
+struct Road {
+    wind: f64,
+    sin: f64,
+    static_loads: StaticLoads,
 }
 
 #[derive(Debug, Clone)]
@@ -151,6 +182,10 @@ pub struct Vehicle {
     tyres: TyreForces,
     /// Kinetic energy of body and rotating parts at the start (the ledger's zero).
     kinetic0_j: f64,
+    /// Whether the energy ledger is kept (see [`Vehicle::keep_energy_ledger`]).
+    ledger: bool,
+    /// The last tyre evaluation of each axle.
+    tyre_memo: [TyreMemo; 2],
     out: VehicleOutput,
 }
 
@@ -262,6 +297,7 @@ impl Vehicle {
             aux_power_w: p.auxiliary_power_w,
             regen_fade_mps: p.regen_fade_speed_mps,
             blending: p.brake_blending,
+            r_over_sigma: [p.wheel_radius_m / p.tyre_relaxation_length_m; 2],
         };
         let w0 = initial.v_mps / p.wheel_radius_m;
         let x = MechState::from([initial.v_mps, w0, w0, 0.0, 0.0]);
@@ -277,10 +313,15 @@ impl Vehicle {
             fx_total_n: 0.0,
             tyres: TyreForces::default(),
             kinetic0_j: 0.0,
+            ledger: true,
+            tyre_memo: Default::default(),
             out: VehicleOutput::default(),
         };
         vehicle.kinetic0_j = vehicle.kinetic_energy_j();
-        let (fz_f, fz_r) = vehicle.model.axles.normal_loads(weight, 0.0);
+        let (fz_f, fz_r) = vehicle
+            .model
+            .axles
+            .normal_loads(vehicle.model.axles.static_loads(weight), 0.0);
         vehicle.tyres.fz_n = [fz_f, fz_r];
         let b = vehicle
             .model
@@ -301,6 +342,15 @@ impl Vehicle {
 
     pub fn output(&self) -> VehicleOutput {
         self.out
+    }
+
+    /// Whether to keep the energy ledger (`VehicleOutput::energy`; on by default). A study that
+    /// only needs the trajectory and `battery_energy_j` turns it off: the ledger is output only
+    /// (nothing in the dynamics reads it), so every other output stays bit for bit the same,
+    /// and a substep costs about a fifth less. Off, `energy` stays as it was (zero from the
+    /// start).
+    pub fn keep_energy_ledger(&mut self, keep: bool) {
+        self.ledger = keep;
     }
 
     pub fn params(&self) -> &VehicleParams {
@@ -363,13 +413,24 @@ impl Vehicle {
         let n = self.check_input(input, dt_s)?;
         let (sin, cos) = input.slope_rad.sin_cos();
         let (acc_target, brake_target) = actuator::switching(input.u_pct);
+        let weight_normal = self.model.body.mass_kg * self.model.body.gravity_mps2 * cos;
+        let road = Road {
+            wind: input.wind_mps,
+            sin,
+            static_loads: self.model.axles.static_loads(weight_normal),
+        };
+        let mut v_before = self.x[V];
         for _ in 0..n {
-            self.substep(acc_target, brake_target, input.wind_mps, sin, cos);
+            v_before = self.x[V];
+            self.substep(acc_target, brake_target, &road);
         }
+        // The acceleration over the last substep (set here, not in every substep: only the
+        // last one's is reported).
+        self.out.a_mps2 = (self.x[V] - v_before) / self.substep_s;
         Ok(self.out)
     }
 
-    fn substep(&mut self, acc_target: f64, brake_target: f64, wind: f64, sin: f64, cos: f64) {
+    fn substep(&mut self, acc_target: f64, brake_target: f64, road: &Road) {
         let m = &self.model;
         let h = self.substep_s;
         self.throttle = m.accelerator.advance(self.throttle, acc_target);
@@ -378,15 +439,24 @@ impl Vehicle {
         let x0 = self.x;
         let v = x0[V];
         let mass = m.body.mass_kg;
-        let weight_normal = mass * m.body.gravity_mps2 * cos;
-        let (fz_f, fz_r) = m.axles.normal_loads(weight_normal, self.fx_total_n);
+        let (fz_f, fz_r) = m.axles.normal_loads(road.static_loads, self.fx_total_n);
         let fz = [fz_f, fz_r];
 
-        // Motor (eq 3 envelope), governor, low-SOC protection.
+        // Motor (eq 3 envelope), governor, low-SOC protection. The guards are 1 far from their
+        // limits; the shortcuts skip a division and give the same bits (x / d >= 2 there).
         let (_, w_m) = drivetrain::gearbox(m.gear_ratio, 0.0, x0[omega(0)]);
         let t_env = m.motor.max_torque(w_m);
-        let soc_guard = (self.soc / 0.02).min(1.0);
-        let governor = ((m.top_speed_mps - v) / m.governor_band_mps).clamp(0.0, 1.0);
+        let soc_guard = if self.soc >= 0.04 {
+            1.0
+        } else {
+            (self.soc / 0.02).min(1.0)
+        };
+        let speed_margin = m.top_speed_mps - v;
+        let governor = if speed_margin >= 2.0 * m.governor_band_mps {
+            1.0
+        } else {
+            (speed_margin / m.governor_band_mps).clamp(0.0, 1.0)
+        };
         let t_acc = self.throttle * t_env * soc_guard * governor;
 
         // Brake demand (eq 6 per axle) and series regenerative blending on the front axle.
@@ -410,6 +480,9 @@ impl Vehicle {
             0.0
         };
         let sigma = m.slip.relaxation_length_m;
+        // Above the low-speed band g = 0 and the g terms are signed zeros; `over` skips their
+        // divisions (0 / x is that zero for x > 0).
+        let over = |num: f64, den: f64| if num == 0.0 { num } else { num / den };
         let mut lin = Linearisation::default();
         let mut fx = [0.0; 2];
         let mut stiffness = [0.0; 2];
@@ -421,7 +494,7 @@ impl Vehicle {
             let w = x0[omega(i)];
             let k = x0[kappa(i)];
             let slip_v = w * r - v;
-            let (f, dfdk) = m.tyre.force(k + g * slip_v, fz[i]);
+            let (f, dfdk) = self.tyre_memo[i].force(&m.tyre, k + g * slip_v, fz[i]);
             // Past the force peak the slope is negative; the Jacobian keeps it at zero (an
             // approximate Jacobian keeps the step consistent and the matrix well conditioned).
             let kj = dfdk.max(0.0);
@@ -431,14 +504,22 @@ impl Vehicle {
             lin.axles[i] = AxleLinearisation {
                 f_omega: wheel.angular_acceleration(drive[i], 0.0, f),
                 f_kappa: m.slip.rate(slip_v, v, k),
-                d_omega: [-r * kj * g * r / jw, -r * kj / jw, r * kj * g / jw],
-                d_kappa: [r / sigma, -v.abs() / sigma, -(1.0 + sgn_v * k) / sigma],
-                dv: [kj * g * r / mass, kj / mass],
+                d_omega: [
+                    over(-r * kj * g * r, jw),
+                    -r * kj / jw,
+                    over(r * kj * g, jw),
+                ],
+                d_kappa: [
+                    m.r_over_sigma[i],
+                    -v.abs() / sigma,
+                    -(1.0 + sgn_v * k) / sigma,
+                ],
+                dv: [over(kj * g * r, mass), kj / mass],
                 inertia_kgm2: jw,
                 friction_max_nm: friction_brake[i] + m.body.rolling_force(fz[i]) * r,
             };
         }
-        let (f_v, forces) = m.body.acceleration(fx[0] + fx[1], v, wind, sin);
+        let (f_v, forces) = m.body.acceleration(fx[0] + fx[1], v, road.wind, road.sin);
         lin.f_v = f_v;
         lin.dv_v = -(stiff_sum + forces.daero_dv) / mass;
 
@@ -452,29 +533,31 @@ impl Vehicle {
         let (i_b, u_b) = (b.current_a, b.voltage_v);
         self.soc = b.soc;
 
-        let mech = MechFlows {
-            x0,
-            lin: &lin,
-            applied,
-            fx,
-            stiffness,
-            slip_gain: g,
-            drive,
-            friction_brake,
-            aero_n: forces.aero_n,
-            daero_dv: forces.daero_dv,
-            grade_n: forces.grade_n,
-        };
-        let mut flows = self.mechanical_flows(&mech);
-        flows.h_s = h;
-        flows.ocv_v = b.ocv_v;
-        flows.resistance_ohm = b.resistance_ohm;
-        flows.terminal_v = u_b;
-        flows.current_a = i_b;
-        flows.aux_w = aux_w;
-        flows.motor_electrical_w = p_motor;
-        flows.motor_shaft_w = t_e * w_m;
-        self.out.energy.add(&flows);
+        if self.ledger {
+            let mech = MechFlows {
+                x0,
+                lin: &lin,
+                applied,
+                fx,
+                stiffness,
+                slip_gain: g,
+                drive,
+                friction_brake,
+                aero_n: forces.aero_n,
+                daero_dv: forces.daero_dv,
+                grade_n: forces.grade_n,
+            };
+            let mut flows = self.mechanical_flows(&mech);
+            flows.h_s = h;
+            flows.ocv_v = b.ocv_v;
+            flows.resistance_ohm = b.resistance_ohm;
+            flows.terminal_v = u_b;
+            flows.current_a = i_b;
+            flows.aux_w = aux_w;
+            flows.motor_electrical_w = p_motor;
+            flows.motor_shaft_w = t_e * w_m;
+            self.out.energy.add(&flows);
+        }
 
         self.fx_total_n = fx[0] + fx[1];
         self.tyres = TyreForces { fx_n: fx, fz_n: fz };
@@ -482,7 +565,6 @@ impl Vehicle {
         let v1 = self.x[V];
         let o = &mut self.out;
         o.t_s = self.substeps as f64 * h;
-        o.a_mps2 = (v1 - v) / h;
         o.v_mps = v1;
         o.wheel_speed_radps = self.x[omega(0)];
         o.x_m += v1 * h;

@@ -168,3 +168,31 @@ fn friction_supplies_what_exceeds_the_motor_and_the_fade() {
     assert!(v < 0.01, "stopped: {v}");
     assert!(e.friction_share() > 0.2, "{}", e.friction_share());
 }
+
+#[test]
+fn without_the_ledger_every_other_output_is_the_same_to_the_bit() {
+    let p = VehicleParams::default();
+    let (mut with, mut without) = (car(p.clone(), 0.0), car(p, 0.0));
+    without.keep_energy_ledger(false);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    // Drive, brake to a stop and stand, with wind and slope, in 10 ms samples.
+    for k in 0..6000 {
+        let u = match (k / 500) % 4 {
+            0 => rng.random_range(30.0..100.0),
+            1 => rng.random_range(-100.0..100.0),
+            2 => -100.0,
+            _ => rng.random_range(-5.0..5.0),
+        };
+        let i = input(u, rng.random_range(-5.0..5.0), 0.03);
+        let (mut a, b) = (
+            with.step(&i, 0.01).unwrap(),
+            without.step(&i, 0.01).unwrap(),
+        );
+        assert_eq!(b.energy, plant::EnergyLedger::default());
+        a.energy = b.energy;
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "sample {k}");
+        assert_eq!(with.tyre_forces(), without.tyre_forces());
+        assert_eq!(with.slips(), without.slips());
+    }
+    assert!(with.output().energy.aero_j > 0.0);
+}

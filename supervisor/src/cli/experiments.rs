@@ -180,6 +180,11 @@ pub struct TuneTableArgs {
     /// `robust` samples from the default [robustness] ranges (the cells are built in).
     #[command(flatten)]
     pub fitness: FitnessArgs,
+    /// Time constant of a first-order low-pass on the D term, s (Kd s / (1 + Tf s)); every
+    /// node is tuned with it in the loop and the table file records it (`settings`) for
+    /// `ga-pid`. 0 = the paper's unfiltered D.
+    #[arg(long, default_value_t = 0.0)]
+    pub derivative_filter_s: f64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -258,6 +263,7 @@ pub fn tune(args: &TuneArgs) -> Result<()> {
 pub fn tune_table(args: &TuneTableArgs) -> Result<()> {
     let settings = TableSettings {
         objective: args.fitness.objective(&Default::default()),
+        derivative_filter_s: args.derivative_filter_s,
         ..TableSettings::grid(
             [args.v_points, args.slope_points, args.wind_points],
             args.cell_s,

@@ -214,6 +214,10 @@ pub struct TableSettings {
     /// What each node's GA minimises (absent from the file for the paper's `mse`).
     #[serde(default, skip_serializing_if = "Objective::is_mse")]
     pub objective: Objective,
+    /// The D filter every node is tuned with (`--derivative-filter-s`), which `ga-pid` then
+    /// runs the table with; 0 = the paper's unfiltered D (absent from the file).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub derivative_filter_s: f64,
 }
 
 /// `n` points evenly spaced over [lo, hi] (one point: the middle).
@@ -242,6 +246,7 @@ impl TableSettings {
             dip_mps: 2.0,
             ga,
             objective: Objective::Mse,
+            derivative_filter_s: 0.0,
         }
     }
 
@@ -272,6 +277,8 @@ impl TableSettings {
             });
         }
         self.ga.validate()?;
+        self.objective.validate()?;
+        validate_derivative_filter("--derivative-filter-s", self.derivative_filter_s)?;
         Ok(())
     }
 
@@ -370,7 +377,7 @@ pub fn tune_nodes(
                 seed: s.ga.seed.wrapping_add(n as u64),
                 ..s.ga.clone()
             };
-            let r = tune(&sc, &ga, &s.objective, 0.0, |_| {});
+            let r = tune(&sc, &ga, &s.objective, s.derivative_filter_s, |_| {});
             on_cell_done();
             r.map(|r| NodeGains {
                 kp: r.kp,
@@ -596,5 +603,53 @@ mod tests {
         );
         a.table.validate("").unwrap();
         assert_eq!(a.mse.len(), 2);
+    }
+
+    #[test]
+    fn a_table_tuned_with_a_d_filter_records_it_and_ga_pid_runs_with_it() {
+        let ga = GaSettings {
+            population: 4,
+            generations: 2,
+            elite: 1,
+            tournament: 2,
+            ..GaSettings::default()
+        };
+        let s = TableSettings {
+            dip_mps: 0.5,
+            derivative_filter_s: 0.2,
+            ..TableSettings::grid([1, 1, 1], 6.0, ga)
+        };
+        let r = tune_table(&s, || {}).unwrap();
+        // Every node was tuned with the filter in the loop: its MSE is the filtered PID's.
+        let (v, sl, w) = grid_nodes(&s)[0];
+        let cell = s.cell_scenario(v, sl, w).unwrap();
+        let genes = [r.table.kp[0], r.table.ki[0], r.table.kd[0]];
+        assert_eq!(run_mse(&with_pid(&cell, &genes, 0.2)).unwrap(), r.mse[0]);
+        assert_ne!(run_mse(&with_pid(&cell, &genes, 0.0)).unwrap(), r.mse[0]);
+        // The file records it, and a `ga-pid` reading the file runs with it.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("table.json");
+        crate::report::write_json(&path, &r).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(json["settings"]["derivative_filter_s"], 0.2);
+        let mut spec = ControllerSpec::GaPid(GaPidSpec {
+            table: Some("table.json".into()),
+            ..Default::default()
+        });
+        spec.resolve_paths(dir.path()).unwrap();
+        let ControllerSpec::GaPid(g) = spec else {
+            unreachable!()
+        };
+        assert_eq!(g.derivative_filter_s, 0.2);
+        // Without the flag the key stays out of the file (the shipped table is unchanged).
+        let plain = serde_json::to_value(TableSettings::grid([1, 1, 1], 6.0, s.ga.clone()));
+        assert!(plain.unwrap().get("derivative_filter_s").is_none());
+        let bad = TableSettings {
+            derivative_filter_s: -1.0,
+            ..s
+        };
+        let e = tune_table(&bad, || {}).unwrap_err().to_string();
+        assert!(e.contains("`--derivative-filter-s` = -1"), "{e}");
     }
 }

@@ -15,8 +15,9 @@
 //! take effect at the plant substep on which they arrive; the controller sees the newest
 //! measurement that has arrived at its sample instant.
 //!
-//! [`run_with_sensor`] puts a speed-sensor model (`run::sensor`) on the measurement the
-//! controllers see, after the link; the recorded sample keeps the plant's true output.
+//! [`run_study`] puts a speed-sensor model (`run::sensor`) on the measurement the controllers
+//! see, after the link (the recorded sample keeps the plant's true output), and may run the
+//! plant without its energy ledger ([`StudyRun`]).
 
 use super::sensor::{SpeedSensor, SpeedSensorSpec};
 use crate::sample::Sample;
@@ -77,31 +78,51 @@ pub fn run(sc: &Scenario, mut sink: impl FnMut(&Sample)) -> Result<(), SimError>
 /// [`run`], stopping after the sample for which `sink` returns false. Returns whether the run
 /// went to its end.
 pub fn run_while(sc: &Scenario, sink: impl FnMut(&Sample) -> bool) -> Result<bool, SimError> {
-    run_sensed_while(sc, SpeedSensorSpec::IDEAL, sink)
+    run_study_while(sc, StudyRun::PLAIN, sink)
 }
 
-/// [`run`] with the controllers measuring the speed through `sensor`.
-pub fn run_with_sensor(
+/// How a study's run differs from the plain loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StudyRun {
+    /// What the controllers measure the speed with.
+    pub sensor: SpeedSensorSpec,
+    /// Whether the plant keeps its energy ledger (`Sample::y.energy`). A study that reads only
+    /// the tracking and `battery_energy_j` turns it off: the samples are otherwise the same bit
+    /// for bit, and the run is cheaper (`plant::Vehicle::keep_energy_ledger`).
+    pub energy_ledger: bool,
+}
+
+impl StudyRun {
+    /// The plain loop: an ideal sensor, the ledger kept.
+    pub const PLAIN: Self = Self {
+        sensor: SpeedSensorSpec::IDEAL,
+        energy_ledger: true,
+    };
+}
+
+/// [`run`] as `how` says (sensor, ledger).
+pub fn run_study(
     sc: &Scenario,
-    sensor: SpeedSensorSpec,
+    how: StudyRun,
     mut sink: impl FnMut(&Sample),
 ) -> Result<(), SimError> {
-    run_sensed_while(sc, sensor, |s| {
+    run_study_while(sc, how, |s| {
         sink(s);
         true
     })
     .map(|_| ())
 }
 
-/// [`run_while`] with the controllers measuring the speed through `sensor`.
-fn run_sensed_while(
+/// [`run_while`] as `how` says (sensor, ledger).
+fn run_study_while(
     sc: &Scenario,
-    sensor: SpeedSensorSpec,
+    how: StudyRun,
     mut sink: impl FnMut(&Sample) -> bool,
 ) -> Result<bool, SimError> {
-    let mut sensor = SpeedSensor::new(sensor);
+    let mut sensor = SpeedSensor::new(how.sensor);
     let env = sc.environment.build()?;
     let mut vehicle = sc.plant.build()?;
+    vehicle.keep_energy_ledger(how.energy_ledger);
     let mut controllers = build_controllers(sc)?;
     let mut outputs = vec![ControllerOutput::default(); controllers.len()];
     let (ts_ns, substep_ns, substeps) = sc.time_base_ns();

@@ -5,7 +5,7 @@
 //! every controller drives every one of them (common random numbers: sample i is the same car,
 //! the same sensor noise sequence and the same delay for every controller, so differences between
 //! controllers are not sampling noise). Each (controller, sample) pair is one in-process run
-//! ([`in_process::run_with_sensor`]); runs are independent and evaluated in parallel with rayon
+//! ([`in_process::run_study`], the plant without its energy ledger); runs are independent and evaluated in parallel with rayon
 //! and collected in order, so the report is byte-identical on any thread count.
 //!
 //! - `activity`: pedal reversals and travel, and the documented oscillation detector;
@@ -91,7 +91,8 @@ pub struct RunOutcome {
     pub activity: ActivitySummary,
 }
 
-/// Runs `sc` (its active controller) through `sensor` and measures it.
+/// Runs `sc` (its active controller) through `sensor` and measures it. The plant keeps no
+/// energy ledger (the outcome needs only `battery_energy_j` of it).
 pub fn measure(
     sc: &Scenario,
     sensor: SpeedSensorSpec,
@@ -99,7 +100,11 @@ pub fn measure(
 ) -> Result<RunOutcome, SimError> {
     let mut acc = MetricsAccumulator::new(sc);
     let mut activity = Activity::new(criteria, sc.ts_s);
-    in_process::run_with_sensor(sc, sensor, |s| {
+    let how = in_process::StudyRun {
+        sensor,
+        energy_ledger: false,
+    };
+    in_process::run_study(sc, how, |s| {
         acc.add(s);
         activity.add(s);
     })?;
