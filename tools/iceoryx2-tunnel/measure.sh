@@ -1,30 +1,69 @@
 #!/usr/bin/env bash
-# Measures the iceoryx2 0.10 Zenoh link ("tunnel") on the unchanged ECUs: two namespace-hosts
-# (each its own network and mount namespace with a private /dev/shm and /tmp, joined by a veth
-# pair 10.77.0.1/24 - 10.77.0.2/24, as supervisor/src/bench/netns.rs builds them), one tunnel
-# process per host, the supervisor and the plant and disturbance ECUs in host A, the controller
-# ECU in host B (an external `command` that enters host B and runs the built-in
-# `supervisor ecu controller`, so the ECU code and the supervisor are the normal build, without
-# the `hosts` feature: iceoryx2 shared memory only, the tunnel carries it across).
+# Measures the iceoryx2 0.10 Zenoh link ("tunnel") on the unchanged ECUs against zenoh used
+# directly under the port seam (`run --host`, an agent on host B), on the same loops, with the
+# same binary, in the same namespace-hosts, one after the other: two namespace-hosts (each its
+# own network and mount namespace with a private /dev/shm and /tmp, joined by a veth pair
+# 10.77.0.1/24 - 10.77.0.2/24, as supervisor/src/bench/netns.rs builds them), the supervisor and
+# the plant and disturbance ECUs in host A, the controller ECU in host B.
+#
+# Tunnel arm: one tunnel process per host; the controller is an external `command` that enters
+# host B and runs the built-in `supervisor ecu controller`, so the ECU code is unchanged and each
+# side uses iceoryx2 shared memory only (the tunnel carries it across). The tunnels are stopped
+# before the direct arm, so their polling does not load it.
+# Direct arm (needs a binary built with `--features supervisor/hosts`): `supervisor agent` in
+# host B, `run --host ROLE=tcp/10.77.0.2:7447 --listen tcp/10.77.0.1:7448` in host A.
+#
+# Loops, per arm: Sc2 lockstep (18,000 steps, `ga` on host B; trace `cmp` with `--in-process`),
+# the `bench hosts` lockstep scenario (LS_STEPS steps, `pid` on host B) and its realtime scenario
+# (RT_STEPS steps, Ts 10 ms, plant 1 ms, `pid` on host B).
+#
+# CPU placement in lockstep: host A's chain (plant, controllers) on CPU $PIN (`run --pin PIN`),
+# host B's controller ECU under `taskset -c $B_CPUS` (tunnel: on the nsenter'd command; direct:
+# on the agent, whose children inherit it). Default B_CPUS = PIN: both hosts' chain on one CPU,
+# as a single-host run has it. B_CPUS=all: host B's ECU on every CPU (what an agent that is not
+# told the chain CPU gives). Realtime runs are not pinned (the supervisor pins no realtime ECU;
+# the agent for the direct realtime run is started without taskset).
 #
 # A measurement, not a test (not in .ci/run). Needs root. Build first:
 #   (cd tools/iceoryx2-tunnel && cargo build --release)    # -> target/iceoryx2-tunnel/release/
-#   cargo build --release                                   # the normal supervisor
+#   cargo build --release --features supervisor/hosts       # the supervisor (hosts: direct arm)
 # then, from the repository root:
-#   sudo tools/iceoryx2-tunnel/measure.sh [SUPERVISOR] [POLL_US] [RT_STEPS]
-# SUPERVISOR: the normal binary (default target/release/supervisor); POLL_US: the tunnel's loop
-# period (default 1000; the upstream CLI's default is 100000); RT_STEPS: realtime steps (Ts 10 ms).
-# Prints what each run did and ends with one key=value line.
+#   sudo [PIN=N] [B_CPUS=LIST|all] [LS_STEPS=N] [ARMS="tunnel direct"] \
+#       tools/iceoryx2-tunnel/measure.sh [SUPERVISOR] [POLL_US] [RT_STEPS]
+# SUPERVISOR: the binary (default target/release/supervisor); POLL_US: the tunnel's loop period
+# (default 1000; the upstream CLI's default is 100000); RT_STEPS: realtime steps (default 1000,
+# the 10 s of `bench hosts --duration-s 10`); LS_STEPS: default 60000 (`bench hosts --steps`);
+# PIN: default 1. ALLOW: the services the tunnels bridge (space-separated wildcard patterns,
+# `*` matches `/` too): default every service of a run except `plant_energy` (plant to
+# supervisor, both on host A; its QoS allows one publisher, and a tunnel that discovers it
+# first takes that slot, so the plant fails to start); ALLOW='cosim/*' bridges everything.
+# Prints a table and ends with one key=value line.
 set -uo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 exe=$(realpath "${1:-$root/target/release/supervisor}")
 poll_us=${2:-1000}
 rt_steps=${3:-1000}
+ls_steps=${LS_STEPS:-60000}
+pin=${PIN:-1}
+b_cpus=${B_CPUS:-$pin}
+arms=${ARMS:-tunnel direct}
+all_but_energy='cosim/*/reference cosim/*/disturbance cosim/*/plant_output cosim/*/command/*
+    cosim/*/run_control cosim/*/heartbeat cosim/*/plant/inbox cosim/*/disturbance/inbox
+    cosim/*/controller/*'
+set -f # split the patterns on blanks, no globbing
+patterns=(${ALLOW:-$all_but_energy})
+set +f
+allow=()
+for p in "${patterns[@]}"; do allow+=(--allow "$p"); done
 tunnel=$root/target/iceoryx2-tunnel/release/cosim-iox2-tunnel
 work=$root/target/iceoryx2-tunnel/measure
 [ "$(id -u)" = 0 ] || { echo "error: needs root (ip netns, unshare -m, mount)" >&2; exit 2; }
-[ -x "$tunnel" ] || { echo "error: $tunnel missing: build tools/iceoryx2-tunnel first" >&2; exit 2; }
 [ -x "$exe" ] || { echo "error: supervisor $exe missing" >&2; exit 2; }
+case " $arms " in *" tunnel "*)
+    [ -x "$tunnel" ] || { echo "error: $tunnel missing: build tools/iceoryx2-tunnel first" >&2; exit 2; }
+esac
+[[ $pin =~ ^[0-9]+$ ]] || { echo "error: PIN=$pin: expected a CPU number" >&2; exit 2; }
+[ "$b_cpus" = all ] && b_cpus=0-$(($(nproc --all) - 1))
 rm -rf "$work" && mkdir -p "$work"
 
 na=cosim-iox-a nb=cosim-iox-b
@@ -55,21 +94,22 @@ holder $na; ha=$!
 holder $nb; hb=$!
 sleep 0.3
 in_a() { nsenter -t $ha -m -n -- "$@"; }
-in_b() { nsenter -t $hb -m -n -- "$@"; }
+# Background processes are started with `nsenter ... &` directly (nsenter and taskset exec), so
+# $! is the process itself.
+stop() { # PID...: stop background processes of this script and reap them
+    kill "$@" 2>/dev/null
+    for p in "$@"; do wait "$p" 2>/dev/null; done
+}
 
-in_a "$tunnel" --listen tcp/10.77.0.1:7450 --allow 'cosim/*' --poll-us "$poll_us" 2>"$work/tunnel-a.log" &
-pids+=($!)
-in_b "$tunnel" --listen tcp/10.77.0.2:7450 --connect tcp/10.77.0.1:7450 --allow 'cosim/*' \
-    --poll-us "$poll_us" 2>"$work/tunnel-b.log" &
-pids+=($!)
-sleep 1
-
-# The scenario with its controller moved to host B: the built-in controller ECU, entered there.
-remote_controller() { # FILE SECTION
-    local cmd="command = [\"nsenter\", \"-t\", \"$hb\", \"-m\", \"-n\", \"--\", \"$exe\", \"ecu\", \"controller\"]"
+# A scenario with controller SECTION moved to host B through the tunnel: the built-in
+# controller ECU entered there, under `taskset -c CPUS` if CPUS is given.
+remote_controller() { # FILE SECTION [CPUS]
+    local tsk=""
+    [ -n "${3:-}" ] && tsk="\"taskset\", \"-c\", \"$3\", "
+    local cmd="command = [\"nsenter\", \"-t\", \"$hb\", \"-m\", \"-n\", \"--\", $tsk\"$exe\", \"ecu\", \"controller\"]"
     sed -e "s|^gains = \"gains/|gains = \"$root/scenarios/gains/|" -e "/^\[controllers\.$2\]/a $cmd" "$1"
 }
-bench_text() { # STEPS: the scenario of `bench lockstep` / `bench hosts`
+bench_text() { # STEPS: the scenario of `bench lockstep` / `bench hosts` (bench_scenario_text)
     local dur
     dur=$(awk "BEGIN{print $1 * 0.01}")
     cat <<TOML
@@ -92,39 +132,106 @@ TOML
 }
 json() { python3 -c "import json,sys; t=json.load(open(sys.argv[1])); print(eval(sys.argv[2]))" "$@" 2>/dev/null || echo nan; }
 
-run_a() { # NAME SCENARIO [ARGS]: a run in host A, bounded to 300 s
+rows=()
+kv=()
+run_a() { # NAME SCENARIO [ARGS]: a run in host A, bounded to 120 s; records its row
     local name=$1 sc=$2; shift 2
-    local t0 t1
+    local t0 t1 rc wall
     t0=$(date +%s.%N)
-    timeout 300 nsenter -t $ha -m -n -- "$exe" run "$sc" --out "$work/$name" "$@" \
+    timeout 120 nsenter -t $ha -m -n -- "$exe" run "$sc" --out "$work/$name" "$@" \
         >"$work/$name.stdout" 2>"$work/$name.stderr"
-    local rc=$?
+    rc=$?
     t1=$(date +%s.%N)
-    echo "$name: exit $rc, wall $(awk "BEGIN{printf \"%.2f\", $t1 - $t0}") s"
-    [ $rc = 0 ] || tail -5 "$work/$name.stderr" | sed 's/^/    /'
+    wall=$(awk "BEGIN{printf \"%.2f\", $t1 - $t0}")
+    echo "$name: exit $rc, wall $wall s ($(date -u +%T))"
+    [ $rc = 0 ] || grep -v '^\s*$' "$work/$name.stderr" | tail -4 | sed 's/^/    /'
     return $rc
 }
+record() { # NAME RC LOOP PINNING: a table row and key=values from NAME's timing.json
+    local name=$1 rc=$2 loop=$3 placing=$4 t="$work/$1/timing.json" res sps p50 lp50 lp99 miss
+    res=$([ "$rc" = 0 ] && echo completes || echo "**fails** (exit $rc)")
+    if [[ $loop == sc2* ]] && [ "$rc" = 0 ]; then
+        cmp -s "$work/$name/trace.csv" "$work/sc2-in/trace.csv" && res+=", trace = --in-process" \
+            || res+=", trace DIFFERS from --in-process"
+    fi
+    if [ "$rc" != 0 ]; then
+        local why
+        why=$(grep -o 'expected step [0-9]*, got [0-9]* ([0-9]* sample(s) missing)' "$work/$name.stderr" | head -1)
+        [ -n "$why" ] && res+=": $why"
+        [ "$rc" = 124 ] && res+=": timed out after 120 s"
+    fi
+    sps=$(json "$t" 'round(t["steps_per_s"])') p50=$(json "$t" 'round(t["step_wall_us"]["p50_us"], 1)')
+    miss=$(json "$t" 't["deadline_misses"]')
+    if [[ $loop == realtime* ]]; then
+        lp50=$(json "$t" 'round(t["realtime"]["links"]["plant_to_controller"]["p50_us"], 1)')
+        lp99=$(json "$t" 'round(t["realtime"]["links"]["plant_to_controller"]["p99_us"], 1)')
+    else
+        lp50=$(json "$t" 'round(t["links"]["plant_to_controller"]["p50_us"], 1)')
+        lp99=$(json "$t" 'round(t["links"]["plant_to_controller"]["p99_us"], 1)')
+    fi
+    [ "$rc" = 0 ] || { sps=- p50=- lp50=- lp99=- miss=-; }
+    rows+=("| ${name%%-*} | $loop | $placing | $res | $sps | $p50 | $lp50 | $lp99 | $miss |")
+    kv+=("${name//-/_}_ok=$([ "$rc" = 0 ] && echo yes || echo no)" "${name//-/_}_steps_per_s=$sps")
+    [[ $loop == realtime* ]] && kv+=("${name//-/_}_p2c_p50_us=$lp50" "${name//-/_}_p2c_p99_us=$lp99" "${name//-/_}_misses=$miss")
+}
 
-# 1. Lockstep Sc2 (18,000 steps), controller on host B through the tunnel, vs --in-process.
-remote_controller "$root/scenarios/sc2-wind-slope.toml" ga >"$work/sc2-remote.toml"
-run_a sc2-tunnel "$work/sc2-remote.toml"; ls_rc=$?
-run_a sc2-in "$root/scenarios/sc2-wind-slope.toml" --in-process
-if [ $ls_rc = 0 ] && cmp -s "$work/sc2-tunnel/trace.csv" "$work/sc2-in/trace.csv"; then ident=yes; else ident=no; fi
-ls_sps=$(json "$work/sc2-tunnel/timing.json" 't["steps_per_s"]')
-ls_p50=$(json "$work/sc2-tunnel/timing.json" 't["step_wall_us"]["p50_us"]')
-echo "sc2 lockstep through the tunnel: trace identical to --in-process: $ident; steps/s $ls_sps; step p50 $ls_p50 us"
-
-# 2. Realtime (the `bench hosts` scenario, Ts 10 ms, plant 1 ms), controller on host B.
+remote_controller "$root/scenarios/sc2-wind-slope.toml" ga "$b_cpus" >"$work/sc2-tunnel.toml"
+bench_text "$ls_steps" >"$work/ls-local.toml"
+remote_controller "$work/ls-local.toml" pid "$b_cpus" >"$work/ls-tunnel.toml"
 { bench_text "$rt_steps"; printf '[timing]\nmode = "realtime"\n'; } >"$work/rt-local.toml"
-remote_controller "$work/rt-local.toml" pid >"$work/rt-remote.toml"
-run_a rt-tunnel "$work/rt-remote.toml"; rt_rc=$?
-t="$work/rt-tunnel/timing.json"
-rt_p50=$(json "$t" 't["realtime"]["links"]["plant_to_controller"]["p50_us"]')
-rt_p99=$(json "$t" 't["realtime"]["links"]["plant_to_controller"]["p99_us"]')
-rt_max=$(json "$t" 't["realtime"]["links"]["plant_to_controller"]["max_us"]')
-rt_miss=$(json "$t" 't["deadline_misses"]')
-echo "realtime $rt_steps steps through the tunnel: plant->controller p50 $rt_p50 us, p99 $rt_p99 us, max $rt_max us; deadline misses $rt_miss"
+remote_controller "$work/rt-local.toml" pid >"$work/rt-tunnel.toml"
+ls_pinning="A: CPU $pin, B: CPUs $b_cpus"
+rt_pinning="not pinned"
 
-echo "left in host A's /dev/shm after the runs (the tunnel still up): $(in_a sh -c 'ls /dev/shm | grep -vc global_mgmt')"
-grep -hic 'warn\|fail\|drop' "$work"/tunnel-*.log | paste -sd' ' | sed 's/^/tunnel log warnings (A B): /'
-echo "tunnel_poll_us=$poll_us lockstep_ok=$([ $ls_rc = 0 ] && echo yes || echo no) identical=$ident lockstep_steps_per_s=$ls_sps realtime_ok=$([ $rt_rc = 0 ] && echo yes || echo no) p2c_p50_us=$rt_p50 p2c_p99_us=$rt_p99 deadline_misses=$rt_miss"
+echo "started $(date -u +%T), load $(cut -d' ' -f1-3 /proc/loadavg); exe $exe; tunnel poll $poll_us us"
+echo "tunnels bridge: ${allow[*]}"
+run_a sc2-in "$root/scenarios/sc2-wind-slope.toml" --in-process
+
+case " $arms " in *" tunnel "*)
+    nsenter -t $ha -m -n -- "$tunnel" --listen tcp/10.77.0.1:7450 "${allow[@]}" --poll-us "$poll_us" 2>"$work/tunnel-a.log" &
+    ta=$!
+    nsenter -t $hb -m -n -- "$tunnel" --listen tcp/10.77.0.2:7450 --connect tcp/10.77.0.1:7450 "${allow[@]}" \
+        --poll-us "$poll_us" 2>"$work/tunnel-b.log" &
+    tb=$!
+    pids+=($ta $tb)
+    sleep 1
+    run_a tunnel-sc2 "$work/sc2-tunnel.toml" --pin "$pin"; record tunnel-sc2 $? "sc2 lockstep" "$ls_pinning"
+    run_a tunnel-ls "$work/ls-tunnel.toml" --pin "$pin"; record tunnel-ls $? "bench lockstep $ls_steps" "$ls_pinning"
+    run_a tunnel-rt "$work/rt-tunnel.toml"; record tunnel-rt $? "realtime $rt_steps" "$rt_pinning"
+    echo "left in host A's /dev/shm after the tunnel runs (tunnels still up): $(in_a sh -c 'ls /dev/shm | grep -vc global_mgmt')"
+    drops_a=$(grep -c 'inbox is full' "$work/tunnel-a.log") drops_b=$(grep -c 'inbox is full' "$work/tunnel-b.log")
+    grep -l ExceedsMaxSupportedPublishers "$work"/tunnel-*.stderr 2>/dev/null | sed 's|.*/||; s|^|publisher slot taken by a tunnel: |' 
+    echo "tunnel 'inbox is full' drops logged: host A $drops_a, host B $drops_b"
+    kv+=("tunnel_drops_a=$drops_a" "tunnel_drops_b=$drops_b")
+    stop $ta $tb
+esac
+
+case " $arms " in *" direct "*)
+    agent() { # [CPUS]: an agent in host B (under taskset -c CPUS if given)
+        local tsk=()
+        [ -n "${1:-}" ] && tsk=(taskset -c "$1")
+        nsenter -t $hb -m -n -- "${tsk[@]}" "$exe" agent --listen tcp/10.77.0.2:7447 >/dev/null 2>>"$work/agent.log" &
+        ag=$!
+        pids+=($ag)
+        sleep 0.5
+    }
+    remote=(--listen tcp/10.77.0.1:7448)
+    agent "$b_cpus"
+    run_a direct-sc2 "$root/scenarios/sc2-wind-slope.toml" --host ga=tcp/10.77.0.2:7447 "${remote[@]}" --pin "$pin"
+    record direct-sc2 $? "sc2 lockstep" "$ls_pinning"
+    run_a direct-ls "$work/ls-local.toml" --host pid=tcp/10.77.0.2:7447 "${remote[@]}" --pin "$pin"
+    record direct-ls $? "bench lockstep $ls_steps" "$ls_pinning"
+    stop $ag
+    agent
+    run_a direct-rt "$work/rt-local.toml" --host pid=tcp/10.77.0.2:7447 "${remote[@]}"
+    record direct-rt $? "realtime $rt_steps" "$rt_pinning"
+    stop $ag
+esac
+
+echo
+echo "controller on host B; lockstep pinning $ls_pinning; realtime $rt_pinning"
+echo "| arm | loop | CPUs | result | steps/s | step p50 (us) | plant->controller p50 (us) | p99 (us) | deadline misses |"
+echo "|---|---|---|---|---|---|---|---|---|"
+printf '%s\n' "${rows[@]}"
+echo "finished $(date -u +%T), load $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "tunnel_poll_us=$poll_us pin=$pin b_cpus=$b_cpus ${kv[*]}"
