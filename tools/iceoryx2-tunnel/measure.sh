@@ -28,7 +28,7 @@
 #   (cd tools/iceoryx2-tunnel && cargo build --release)    # -> target/iceoryx2-tunnel/release/
 #   cargo build --release --features supervisor/hosts       # the supervisor (hosts: direct arm)
 # then, from the repository root:
-#   sudo [PIN=N] [B_CPUS=LIST|all] [LS_STEPS=N] [ARMS="tunnel direct"] \
+#   sudo [PIN=N] [B_CPUS=LIST|all] [LS_STEPS=N] [ARMS="tunnel direct"] [ALLOW=PATTERNS] \
 #       tools/iceoryx2-tunnel/measure.sh [SUPERVISOR] [POLL_US] [RT_STEPS]
 # SUPERVISOR: the binary (default target/release/supervisor); POLL_US: the tunnel's loop period
 # (default 1000; the upstream CLI's default is 100000); RT_STEPS: realtime steps (default 1000,
@@ -37,7 +37,7 @@
 # `*` matches `/` too): default every service of a run except `plant_energy` (plant to
 # supervisor, both on host A; its QoS allows one publisher, and a tunnel that discovers it
 # first takes that slot, so the plant fails to start); ALLOW='cosim/*' bridges everything.
-# Prints a table and ends with one key=value line.
+# Prints a table (and the tunnels' CPU time) and ends with one key=value line.
 set -uo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 exe=$(realpath "${1:-$root/target/release/supervisor}")
@@ -155,8 +155,11 @@ record() { # NAME RC LOOP PINNING: a table row and key=values from NAME's timing
             || res+=", trace DIFFERS from --in-process"
     fi
     if [ "$rc" != 0 ]; then
-        local why
-        why=$(grep -o 'expected step [0-9]*, got [0-9]* ([0-9]* sample(s) missing)' "$work/$name.stderr" | head -1)
+        local why # the ECU's or supervisor's first error, without the run id
+        why=$(grep '^error: ' "$work/$name.stderr" | grep -v '^error: running' | head -1 |
+            sed -E 's/^error: //; s/ \(run [^)]*\)//; s|cosim/[^/]+/|cosim/<run>/|g')
+        [ -n "$why" ] || why=$(grep -o 'trace\.csv: .*' "$work/$name.stderr" | head -1 | cut -d' ' -f2- |
+            sed -E 's/ \(pid [0-9]+\)//g')
         [ -n "$why" ] && res+=": $why"
         [ "$rc" = 124 ] && res+=": timed out after 120 s"
     fi
@@ -194,6 +197,7 @@ case " $arms " in *" tunnel "*)
         --poll-us "$poll_us" 2>"$work/tunnel-b.log" &
     tb=$!
     pids+=($ta $tb)
+    tunnel_t0=$(date +%s.%N)
     sleep 1
     run_a tunnel-sc2 "$work/sc2-tunnel.toml" --pin "$pin"; record tunnel-sc2 $? "sc2 lockstep" "$ls_pinning"
     run_a tunnel-ls "$work/ls-tunnel.toml" --pin "$pin"; record tunnel-ls $? "bench lockstep $ls_steps" "$ls_pinning"
@@ -203,6 +207,10 @@ case " $arms " in *" tunnel "*)
     grep -l ExceedsMaxSupportedPublishers "$work"/tunnel-*.stderr 2>/dev/null | sed 's|.*/||; s|^|publisher slot taken by a tunnel: |' 
     echo "tunnel 'inbox is full' drops logged: host A $drops_a, host B $drops_b"
     kv+=("tunnel_drops_a=$drops_a" "tunnel_drops_b=$drops_b")
+    tunnel_wall=$(awk "BEGIN{printf \"%.1f\", $(date +%s.%N) - $tunnel_t0}")
+    cpu_s() { awk -v hz="$(getconf CLK_TCK)" '{printf "%.1f", ($14 + $15) / hz}' "/proc/$1/stat"; }
+    echo "tunnel CPU time over the tunnel arm's ${tunnel_wall} s: host A $(cpu_s $ta) s, host B $(cpu_s $tb) s"
+    kv+=("tunnel_wall_s=$tunnel_wall" "tunnel_cpu_a_s=$(cpu_s $ta)" "tunnel_cpu_b_s=$(cpu_s $tb)")
     stop $ta $tb
 esac
 
