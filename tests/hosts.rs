@@ -330,3 +330,112 @@ fn realtime_failover_from_a_remote_active_controller_to_a_local_standby_misses_n
     );
     assert_clean(&h);
 }
+
+/// The namespaces `ip netns list` shows for tag `tag` of process `pid`.
+fn namespaces_of(pid: u32, tag: &str) -> Vec<String> {
+    let out = std::process::Command::new("ip")
+        .args(["netns", "list"])
+        .output()
+        .unwrap();
+    let prefix = format!("cosim-{pid}{tag}-");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|n| n.starts_with(&prefix))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The processes inside namespace `netns`.
+fn processes_in(netns: &str) -> Vec<String> {
+    let out = std::process::Command::new("ip")
+        .args(["netns", "pids", netns])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn a_remote_realtime_controller_runs_with_the_scheduling_of_its_role() {
+    let _serial = serial();
+    let Some(h) = two_hosts("sch") else { return };
+    let mut agent = start_agent(&h);
+    let dir = work("sch");
+    let sc = dir.join("rt-remote.toml");
+    std::fs::write(
+        &sc,
+        "name = \"rt\"\nduration_s = 1.0\n[reference]\nkind = \"step\"\nat_s = 0.2\nfrom_mps = 0.0\nto_mps = 10.0\n[controllers.pid]\nkind = \"pid\"\nkp = 20.0\nki = 2.0\nkd = 0.0\n[timing]\nmode = \"realtime\"\npriority = 40\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let placed = format!("pid={AGENT}");
+    let o = run_in_a(&h, &sc, &out, &["--host", &placed, "--listen", LISTEN])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+    let ecus = t["ecus"].as_array().unwrap();
+    let remote = ecus
+        .iter()
+        .find(|e| e["name"].as_str().unwrap().contains("on host"))
+        .expect("the remote controller is listed");
+    // As root the active controller gets SCHED_FIFO at base + 2 on its host, as a local one
+    // would; what the agent's host ran it with comes back in the exit report.
+    assert_eq!(remote["sched"]["policy"], "fifo", "{remote}");
+    assert_eq!(remote["sched"]["priority"], 42, "{remote}");
+    assert_eq!(remote["sched"]["memory_locked"], true, "{remote}");
+    let _ = agent.kill();
+    let _ = agent.wait();
+    assert_clean(&h);
+}
+
+#[test]
+fn a_killed_bench_leaves_no_namespace_host_behind() {
+    let _serial = serial();
+    // Root and namespaces are checked by making a pair first (it also sweeps dead runs' pairs).
+    let Some(first) = two_hosts("kb") else { return };
+    drop(first);
+    let mut bench = supervisor()
+        .args(["bench", "hosts", "--steps", "3000000", "--duration-s", "1"])
+        .current_dir(work("kb"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = bench.id();
+    // Killed mid-run: the pair exists and its lockstep run is going.
+    assert!(
+        wait_until(Duration::from_secs(20), || namespaces_of(pid, "bh").len()
+            == 2),
+        "bench hosts made its pair"
+    );
+    let a = format!("cosim-{pid}bh-a");
+    assert!(
+        wait_until(Duration::from_secs(20), || processes_in(&a).len() >= 3),
+        "the lockstep run started in host A: {:?}",
+        processes_in(&a)
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    bench.kill().unwrap();
+    bench.wait().unwrap();
+    // Everything it started dies with it: holders, agent, supervisor, ECUs.
+    for ns in namespaces_of(pid, "bh") {
+        assert!(
+            wait_until(Duration::from_secs(3), || processes_in(&ns).is_empty()),
+            "{ns} still runs {:?}",
+            processes_in(&ns)
+        );
+    }
+    // The next pair made on this machine removes the dead run's namespaces.
+    let next = two_hosts("kb").unwrap();
+    assert!(
+        namespaces_of(pid, "bh").is_empty(),
+        "left behind: {:?}",
+        namespaces_of(pid, "bh")
+    );
+    drop(next);
+}

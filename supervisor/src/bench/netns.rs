@@ -6,6 +6,7 @@
 //! why when it cannot.
 
 use std::io::{BufRead, BufReader};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
@@ -42,13 +43,28 @@ fn sh(args: &[&str]) -> Result<(), String> {
     }
 }
 
+/// `signal` to the child when the thread that spawned it ends (PR_SET_PDEATHSIG).
+fn die_with_parent(c: &mut Command, signal: libc::c_int) {
+    // SAFETY: the closure makes one system call.
+    unsafe {
+        c.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, signal as libc::c_ulong, 0, 0, 0);
+            Ok(())
+        });
+    }
+}
+
 fn holder(netns: &str) -> Result<Child, String> {
-    let mut child = Command::new("ip")
-        .args(["netns", "exec", netns, "unshare", "-m", "--propagation", "private"])
+    let mut c = Command::new("ip");
+    c.args(["netns", "exec", netns, "unshare", "-m", "--propagation", "private"])
         .args(["sh", "-c"])
         .arg("mount -t tmpfs cosim-shm /dev/shm && mount -t tmpfs cosim-tmp /tmp && echo ready && exec sleep 86400")
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stderr(Stdio::piped());
+    // The holder dies with us even when Drop does not run (a killed or aborted test binary):
+    // `ip netns exec`, `unshare` and `sh` exec in place, so the signal reaches `sleep`.
+    die_with_parent(&mut c, libc::SIGKILL);
+    let mut child = c
         .spawn()
         .map_err(|e| format!("starting the holder of {netns}: {e}"))?;
     let mut line = String::new();
@@ -66,6 +82,38 @@ fn holder(netns: &str) -> Result<Child, String> {
     Ok(child)
 }
 
+/// The namespaces `cosim-<pid><tag>-a|b` of processes no longer alive (a run killed before
+/// its Drop): removed, so they do not pile up in `ip netns list`.
+fn remove_stale_namespaces() {
+    let Ok(out) = Command::new("ip").args(["netns", "list"]).output() else {
+        return;
+    };
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        let name = line.split_whitespace().next().unwrap_or_default();
+        let Some(rest) = name.strip_prefix("cosim-") else {
+            continue;
+        };
+        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+        let Ok(pid) = digits.parse::<u32>() else {
+            continue;
+        };
+        // A live process with that pid (ours, or a reuse) keeps it: removal errs on the safe side.
+        if !Path::new(&format!("/proc/{pid}")).exists() {
+            tracing::info!(netns = name, "removing a dead run's namespace-host");
+            // What still runs in it was started by that run (before PR_SET_PDEATHSIG was set).
+            if let Ok(out) = Command::new("ip").args(["netns", "pids", name]).output() {
+                for p in String::from_utf8_lossy(&out.stdout).split_whitespace() {
+                    if let Ok(p) = p.parse::<libc::pid_t>() {
+                        // SAFETY: kill has no memory preconditions.
+                        unsafe { libc::kill(p, libc::SIGKILL) };
+                    }
+                }
+            }
+            let _ = sh(&["ip", "netns", "del", name]);
+        }
+    }
+}
+
 impl TwoHosts {
     /// Creates both hosts (names from `tag`, unique per process) and copies `exe` to `work`.
     pub fn new(tag: &str, exe: &Path, work: &Path) -> Result<Self, String> {
@@ -73,7 +121,8 @@ impl TwoHosts {
         if unsafe { libc::geteuid() } != 0 {
             return Err("namespace-hosts need root (ip netns, unshare -m, mount)".into());
         }
-        let id = format!("{}{}", std::process::id() % 100_000, tag);
+        remove_stale_namespaces();
+        let id = format!("{}{}", std::process::id(), tag);
         let (na, nb) = (format!("cosim-{id}-a"), format!("cosim-{id}-b"));
         let (va, vb) = (format!("cv{id}a"), format!("cv{id}b"));
         if va.len() > 15 {
@@ -121,13 +170,15 @@ impl TwoHosts {
         Ok(Self { a, b, exe: copy })
     }
 
-    /// A command run inside `host` (its network and mount namespaces).
+    /// A command run inside `host` (its network and mount namespaces); it gets SIGTERM when
+    /// the thread that started it ends (`nsenter` without `-p` execs in place).
     pub fn command(host: &NsHost, program: &Path) -> Command {
         let mut c = Command::new("nsenter");
         c.arg("-t")
             .arg(host.holder.id().to_string())
             .args(["-m", "-n", "--"])
             .arg(program);
+        die_with_parent(&mut c, libc::SIGTERM);
         c
     }
 

@@ -72,6 +72,8 @@ fn signal_name(s: i32) -> &'static str {
 pub trait RemoteProcess: Send + Sync {
     /// The exit, its time and the CPU time used, once known.
     fn try_exit(&self) -> Option<(Exit, Instant, Duration)>;
+    /// What it ran with (realtime runs), once its exit is known.
+    fn sched(&self) -> Option<SchedOutcome>;
     fn signal(&self, sig: i32);
 }
 
@@ -217,6 +219,18 @@ pub fn allowed_cpus() -> Vec<usize> {
     }
 }
 
+/// The CPU of this host for an ECU whose run pins its chain to `wanted` on the supervisor's
+/// host: the same number when this host has it (namespace-hosts on one machine then share the
+/// chain's CPU: a cross-CPU wake-up per crossing halves the lockstep rate), else one of ours.
+pub fn cpu_on_this_host(wanted: usize) -> Option<usize> {
+    let cpus = allowed_cpus();
+    if cpus.contains(&wanted) {
+        Some(wanted)
+    } else {
+        pick_cpu(std::process::id())
+    }
+}
+
 /// Where to put the per-step chain (plant and controllers) of a lockstep run: one CPU of the
 /// allowed set, chosen by `seed` (the supervisor's pid) so parallel runs spread over the CPUs.
 pub fn pick_cpu(seed: u32) -> Option<usize> {
@@ -236,6 +250,7 @@ impl EcuProcess {
             };
             self.exit = Some((exit, at));
             self.cpu = cpu;
+            self.sched = r.sched();
             return true;
         }
         let mut status = 0;

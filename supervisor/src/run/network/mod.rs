@@ -271,7 +271,7 @@ fn launch_all(
             .pin
             .filter(|_| cmd.role != Role::Disturbance && !realtime);
         let started = match hosts.filter(|h| h.is_remote(cmd.role)) {
-            Some(h) => h.start(&cmd, config, &opts.exe, opts.wait, opts.connect_timeout),
+            Some(h) => h.start(&cmd, config, opts, cpu, request.as_ref()),
             None => launch::spawn(
                 &cmd,
                 &opts.run_id,

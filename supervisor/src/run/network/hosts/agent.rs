@@ -194,10 +194,11 @@ impl Agent<'_> {
             env: s.env.clone(),
         };
         let timeout = Duration::from_millis(s.connect_timeout_ms);
-        let p = launch::spawn(&cmd, &run, &config, wait, timeout, None, None)
+        let cpu = s.cpu.and_then(launch::cpu_on_this_host);
+        let p = launch::spawn(&cmd, &run, &config, wait, timeout, cpu, s.sched.as_ref())
             .map_err(|e| e.to_string())?;
         let pid = p.pid as u64;
-        tracing::info!(run = %run, ecu = s.label, pid, "started");
+        tracing::info!(run = %run, ecu = s.label, pid, ?cpu, sched = ?s.sched, "started");
         let entry = self
             .runs
             .entry(s.run_id.clone())
@@ -303,6 +304,7 @@ fn report_exit(session: &zenoh::Session, run: &str, p: &EcuProcess, config: &Pat
         signal,
         cpu_ns: p.cpu.as_nanos() as u64,
         stats: std::fs::read_to_string(bus::rt_link::stats_path(config)).ok(),
+        sched: std::fs::read_to_string(bus::rt_sched::outcome_path(config)).ok(),
     };
     if let Ok(bytes) = serde_json::to_vec(&report) {
         let key = format!("cosim/{run}/exit/{}", p.role.id());

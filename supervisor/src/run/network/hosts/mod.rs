@@ -12,8 +12,10 @@ pub mod agent;
 pub mod protocol;
 
 use super::launch::{EcuCommand, EcuProcess, Exit, LaunchError, RemoteProcess};
+use super::NetworkOptions;
 use bus::lockstep::Role;
 use bus::net::Placement;
+use bus::rt_sched::{SchedOutcome, SchedRequest};
 use bus::RunId;
 use protocol::{agent_key, ExitReport, Reply, SignalRequest, StartRequest, StopRequest};
 use std::collections::{BTreeMap, HashMap};
@@ -261,14 +263,15 @@ impl Hosts {
             .map_err(|e| format!("bad reply from host {host}: {e}"))?
     }
 
-    /// Starts `cmd` (a remote role) on its agent's host.
+    /// Starts `cmd` (a remote role) on its agent's host, with the run's `opts` (binary, wait
+    /// strategy, connect timeout), the lockstep chain's `cpu` and the realtime `sched` request.
     pub fn start(
         &self,
         cmd: &EcuCommand,
         config: &Path,
-        exe: &Path,
-        wait: bus::WaitStrategy,
-        connect_timeout: Duration,
+        opts: &NetworkOptions,
+        cpu: Option<usize>,
+        sched: Option<&SchedRequest>,
     ) -> Result<EcuProcess, LaunchError> {
         let host = self.host_of(cmd.role).to_string();
         let endpoint = self.endpoints.get(&host).cloned().unwrap_or_default();
@@ -283,15 +286,17 @@ impl Hosts {
             run_id: self.run.to_string(),
             role_id: cmd.role.id(),
             label: cmd.label.clone(),
-            program: (cmd.program != exe).then(|| cmd.program.display().to_string()),
+            program: (cmd.program != opts.exe).then(|| cmd.program.display().to_string()),
             args: cmd.args.clone(),
             config_file: config
                 .file_name()
                 .map_or("ecu.json".into(), |f| f.to_string_lossy().into_owned()),
             config: text,
-            wait: wait.to_string(),
-            connect_timeout_ms: connect_timeout.as_millis() as u64,
+            wait: opts.wait.to_string(),
+            connect_timeout_ms: opts.connect_timeout.as_millis() as u64,
             env: cmd.env.clone(),
+            cpu,
+            sched: sched.cloned(),
         };
         let pid = self.request(&host, "start", &req).map_err(fail)? as i32;
         let remote = Arc::new(RemoteEcu {
@@ -301,6 +306,7 @@ impl Hosts {
             role_id: cmd.role.id(),
             stats_path: bus::rt_link::stats_path(config),
             exit: Mutex::new(None),
+            sched: Mutex::new(None),
         });
         self.shared
             .lock()
@@ -387,12 +393,20 @@ pub struct RemoteEcu {
     /// Where the realtime statistics the agent sends back are written.
     stats_path: PathBuf,
     exit: Mutex<Option<(Exit, Instant, Duration)>>,
+    sched: Mutex<Option<SchedOutcome>>,
 }
 
 impl RemoteEcu {
     fn exited(&self, r: &ExitReport) {
         if let Some(stats) = &r.stats {
             let _ = std::fs::write(&self.stats_path, stats);
+        }
+        if let Some(outcome) = r
+            .sched
+            .as_deref()
+            .and_then(|t| serde_json::from_str(t).ok())
+        {
+            *self.sched.lock().expect("sched") = Some(outcome);
         }
         let exit = match (r.code, r.signal) {
             (_, Some(s)) => Exit::Signal(s),
@@ -414,6 +428,10 @@ impl RemoteEcu {
 impl RemoteProcess for RemoteEcu {
     fn try_exit(&self) -> Option<(Exit, Instant, Duration)> {
         *self.exit.lock().expect("exit")
+    }
+
+    fn sched(&self) -> Option<SchedOutcome> {
+        self.sched.lock().expect("sched").clone()
     }
 
     fn signal(&self, sig: i32) {

@@ -49,9 +49,9 @@ impl Hosts {
         &self,
         _cmd: &EcuCommand,
         _config: &Path,
-        _exe: &Path,
-        _wait: bus::WaitStrategy,
-        _connect_timeout: Duration,
+        _opts: &crate::run::network::NetworkOptions,
+        _cpu: Option<usize>,
+        _sched: Option<&bus::rt_sched::SchedRequest>,
     ) -> Result<EcuProcess, LaunchError> {
         match *self {}
     }

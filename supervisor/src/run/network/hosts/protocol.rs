@@ -11,6 +11,7 @@
 //!
 //! An agent whose run's supervisor token disappears stops that run's ECUs and cleans up.
 
+use bus::rt_sched::SchedRequest;
 use serde::{Deserialize, Serialize};
 
 /// A host name from an agent endpoint: `tcp/10.0.0.2:7447` -> `10-0-0-2-7447`.
@@ -59,6 +60,14 @@ pub struct StartRequest {
     pub connect_timeout_ms: u64,
     /// The process contract's `COSIM_HOST`, `COSIM_PLACEMENT`, `COSIM_ZENOH_*`.
     pub env: Vec<(String, String)>,
+    /// Lockstep: the CPU the supervisor pins its chain to. The agent pins the ECU to the same
+    /// CPU number when its host has it, else to one of its own (a step is a serial chain: on
+    /// each host it runs fastest on one CPU; see `launch::cpu_on_this_host`).
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// Realtime: the ECU's scheduling request, as a local ECU of that role gets it.
+    #[serde(default)]
+    pub sched: Option<SchedRequest>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -87,6 +96,9 @@ pub struct ExitReport {
     pub cpu_ns: u64,
     /// The realtime statistics the ECU wrote beside its config, if any.
     pub stats: Option<String>,
+    /// What the ECU ran with (`bus::rt_sched::SchedOutcome` JSON), if it wrote it.
+    #[serde(default)]
+    pub sched: Option<String>,
 }
 
 #[cfg(test)]
