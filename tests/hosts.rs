@@ -367,7 +367,7 @@ fn a_remote_realtime_controller_runs_with_the_scheduling_of_its_role() {
     let sc = dir.join("rt-remote.toml");
     std::fs::write(
         &sc,
-        "name = \"rt\"\nduration_s = 1.0\n[reference]\nkind = \"step\"\nat_s = 0.2\nfrom_mps = 0.0\nto_mps = 10.0\n[controllers.pid]\nkind = \"pid\"\nkp = 20.0\nki = 2.0\nkd = 0.0\n[timing]\nmode = \"realtime\"\npriority = 40\n",
+        "name = \"rt\"\nduration_s = 1.0\n[reference]\nkind = \"step\"\nat_s = 0.2\nfrom_mps = 0.0\nto_mps = 10.0\n[controllers.pid]\nkind = \"pid\"\nkp = 20.0\nki = 2.0\nkd = 0.0\n[timing]\nmode = \"realtime\"\npriority = 40\n[timing.cpus]\nactive = [1000]\n",
     )
     .unwrap();
     let out = dir.join("out");
@@ -383,11 +383,19 @@ fn a_remote_realtime_controller_runs_with_the_scheduling_of_its_role() {
         .iter()
         .find(|e| e["name"].as_str().unwrap().contains("on host"))
         .expect("the remote controller is listed");
-    // As root the active controller gets SCHED_FIFO at base + 2 on its host, as a local one
-    // would; what the agent's host ran it with comes back in the exit report.
+    // As root the active controller gets SCHED_FIFO at base + 2 and its `[timing.cpus]` on
+    // its host, as a local one would; what host B ran it with comes back in the exit report.
     assert_eq!(remote["sched"]["policy"], "fifo", "{remote}");
     assert_eq!(remote["sched"]["priority"], 42, "{remote}");
     assert_eq!(remote["sched"]["memory_locked"], true, "{remote}");
+    // A CPU host B lacks is refused there, and the supervisor says so after the run.
+    let refused = remote["sched"]["refused"].to_string();
+    assert!(refused.contains("CPU set [1000]"), "{remote}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("on other hosts: realtime set-up refused") && stderr.contains("[1000]"),
+        "{stderr}"
+    );
     let _ = agent.kill();
     let _ = agent.wait();
     assert_clean(&h);

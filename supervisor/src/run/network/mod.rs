@@ -198,6 +198,13 @@ pub fn run_observed(
     cleanup(&opts.run_id);
     let wall_s = result?;
     check_exits(&watch)?;
+    if realtime {
+        // ECUs on other hosts report what they ran with in their exit report.
+        let remote = watch.procs.iter().filter(|p| p.remote.is_some());
+        if let Some(w) = sched::refusal_warning(&sc.sched(), remote) {
+            tracing::warn!("on other hosts: {w}");
+        }
+    }
     let mut timing = timing::lockstep_timing(sc, opts, col.as_ref(), &watch, wall_s);
     if realtime {
         timing::add_realtime(

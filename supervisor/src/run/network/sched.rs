@@ -158,7 +158,11 @@ fn same_reason(a: &str, b: &str) -> bool {
 }
 
 /// The one warning line of a run whose ECUs did not all get what they asked for, or `None`.
-pub(super) fn refusal_warning(spec: &SchedSpec, procs: &[EcuProcess]) -> Option<String> {
+pub(super) fn refusal_warning<'a>(
+    spec: &SchedSpec,
+    procs: impl IntoIterator<Item = &'a EcuProcess>,
+) -> Option<String> {
+    let procs: Vec<&EcuProcess> = procs.into_iter().collect();
     let wanted = spec.policy.name();
     let short: Vec<&str> = procs
         .iter()
