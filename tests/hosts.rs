@@ -331,6 +331,50 @@ fn realtime_failover_from_a_remote_active_controller_to_a_local_standby_misses_n
     assert_clean(&h);
 }
 
+#[test]
+fn a_swap_from_another_terminal_is_refused_with_the_plant_on_the_other_host() {
+    let _serial = serial();
+    let Some(h) = two_hosts("swp") else { return };
+    let agent = start_agent(&h);
+    let dir = work("swp");
+    let pid = "kind = \"pid\"\nkp = 20.0\nki = 2.0\nkd = 0.0\n";
+    let sc = dir.join("rt-swap.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "name = \"rt\"\nduration_s = 2.0\nactive = \"a\"\n[reference]\nkind = \"step\"\nat_s = 0.5\nfrom_mps = 0.0\nto_mps = 10.0\n[controllers.a]\n{pid}[controllers.b]\n{pid}[timing]\nmode = \"realtime\"\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run_id = format!("swp{}", std::process::id());
+    let placed = format!("plant={AGENT}");
+    let args = ["--host", &placed, "--listen", LISTEN, "--run-id", &run_id];
+    let child = run_in_a(&h, &sc, &out, &args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1200));
+    // The SWAP of `swap` goes over host A's shared memory, which the plant on host B never
+    // reads: refused, naming the plant's host, rather than "requested" and lost.
+    let swap = h
+        .supervisor(&h.a)
+        .args(["swap", "--run", &run_id, "--to", "b"])
+        .output()
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    drop(agent);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&swap.stderr);
+    assert!(!swap.status.success(), "the swap is refused: {said}");
+    assert!(
+        said.contains(&format!("has its plant on host {AGENT}")),
+        "{said}"
+    );
+    assert_clean(&h);
+}
+
 /// The namespaces `ip netns list` shows for tag `tag` of process `pid`.
 fn namespaces_of(pid: u32, tag: &str) -> Vec<String> {
     let out = std::process::Command::new("ip")

@@ -1,11 +1,13 @@
 //! The command line: clap definitions and dispatch, nothing else. Each subcommand group's
 //! arguments and their mapping onto the library live in one file: `run` (run, swap, the hidden
 //! ECU roles), `experiments` (tune, tune-table and their `--fitness`, merge-table, identify,
-//! paper-table, sweep-delay), `robustness` (the Monte-Carlo study), `bench`.
+//! paper-table, sweep-delay), `robustness` (the Monte-Carlo study), `bench`, `placement` (where
+//! `run --host` and `[hosts]` put the ECUs).
 
 mod bench;
 mod experiments;
 mod fmi;
+mod placement;
 mod robustness;
 mod run;
 

@@ -1,5 +1,6 @@
 //! `run`, `swap`, and the hidden `ecu` roles a network run starts.
 
+use super::placement;
 use crate::dashboard::Dashboard;
 use crate::run::network::{launch, swap as swap_client, NetworkOptions};
 use crate::run::recorded::{self, RecordOptions};
@@ -110,11 +111,20 @@ pub fn run(args: RunArgs) -> Result<()> {
         rtf: args.rtf,
         live: None,
     };
+    let hosts = placement::placement(
+        &sc,
+        &args.scenario,
+        &placement::PlacementArgs {
+            hosts: &args.hosts,
+            listen: args.listen.as_deref(),
+            in_process: args.in_process,
+        },
+    )?;
     if args.in_process {
         return recorded::in_process(&sc, &args.out, &ro);
     }
     let mut opts = network_options(&args, &sc)?;
-    opts.hosts = placement(&sc, &args);
+    opts.hosts = hosts;
     bus::port::quiet_iceoryx_log();
     bus::port::install_termination_handler();
     if args.live {
@@ -177,23 +187,6 @@ fn network_options(args: &RunArgs, sc: &Scenario) -> Result<NetworkOptions> {
         hosts: Default::default(),
         progress_timeout: sc.timing.progress_timeout(),
     })
-}
-
-/// The scenario's `[hosts]` with `--host` and `--listen` on top (an ECU named in both goes
-/// where `--host` says).
-fn placement(sc: &Scenario, args: &RunArgs) -> crate::run::network::hosts::HostsSpec {
-    let mut ecus: Vec<(String, String)> = sc
-        .hosts
-        .ecus
-        .iter()
-        .filter(|(name, _)| !args.hosts.iter().any(|(n, _)| n == name))
-        .cloned()
-        .collect();
-    ecus.extend(args.hosts.iter().cloned());
-    crate::run::network::hosts::HostsSpec {
-        listen: args.listen.clone().or_else(|| sc.hosts.listen.clone()),
-        ecus,
-    }
 }
 
 fn pin(s: &str) -> Result<Option<usize>> {

@@ -269,6 +269,15 @@ impl TableSettings {
                 expected: "a cell duration >= 5 s",
             });
         }
+        // The dip is fixed (no flag), the cell length is the user's: a dip that does not fit is
+        // a cell too short, and the error says so in the flag's terms.
+        if self.dip_mps.is_finite() && self.dip_mps > 0.0 && self.dip_mps > 0.15 * self.cell_s {
+            return Err(TuneError::Setting {
+                field: "cell_s",
+                value: self.cell_s.to_string(),
+                expected: "a cell long enough for its speed dip: the dip's 1 m/s^2 ramp takes dip_mps seconds, at most 15 % of the cell (`--cell-s` 13.4 or more for the 2 m/s dip)",
+            });
+        }
         if !(self.dip_mps.is_finite() && self.dip_mps > 0.0 && self.dip_mps <= 0.15 * self.cell_s) {
             return Err(TuneError::Setting {
                 field: "dip_mps",
@@ -570,6 +579,22 @@ mod tests {
             r.fit.theta_s
         );
         assert!(r.fit.gain > 0.0 && r.simc.kp > 0.0 && r.simc.ki > 0.0);
+    }
+
+    #[test]
+    fn a_cell_too_short_for_its_dip_is_named_as_the_cell_length() {
+        // `--cell-s 5` passes the 5 s floor, but the fixed 2 m/s dip needs 13.4 s.
+        let err = TableSettings::grid([1, 1, 1], 5.0, GaSettings::default())
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("`cell_s` = 5") && err.contains("--cell-s"),
+            "{err}"
+        );
+        assert!(TableSettings::grid([1, 1, 1], 13.4, GaSettings::default())
+            .validate()
+            .is_ok());
     }
 
     #[test]

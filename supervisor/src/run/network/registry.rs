@@ -26,6 +26,10 @@ pub struct Registry {
     pub controllers: Vec<String>,
     pub t0_ns: u64,
     pub ts_ns: u64,
+    /// The agent endpoint whose host runs the plant, when that is another host: `swap`
+    /// publishes on this host's shared memory only, which a remote plant does not read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_host: Option<String>,
 }
 
 /// Largest registry read back (a real one is a few hundred bytes).
@@ -245,6 +249,7 @@ mod tests {
                 controllers: vec![],
                 t0_ns: 0,
                 ts_ns: 10_000_000,
+                plant_host: None,
             })
             .unwrap();
         let e = runs.claim(&id).unwrap_err().to_string();

@@ -116,6 +116,9 @@ impl Supervision<'_> {
             controllers: self.sc.controllers.iter().map(|c| c.name.clone()).collect(),
             t0_ns,
             ts_ns: self.sc.rt_timing().ts_ns,
+            plant_host: (self.opts.hosts.ecus.iter())
+                .find(|(ecu, _)| ecu == "plant")
+                .map(|(_, endpoint)| endpoint.clone()),
         };
         self.claim
             .write_registry(&registry)

@@ -29,6 +29,8 @@ pub enum SwapError {
         name: String,
         known: String,
     },
+    #[error("run `{run}` has its plant on host {host}: `swap` reaches a plant on this host only (its SWAP goes over this host's shared memory); with the plant on another host, swap with [[events]] swap_to or `run --live`")]
+    RemotePlant { run: String, host: String },
     #[error("{0}")]
     Bus(#[from] bus::BusError),
     #[error("run `{run}`: bad registry: {message}")]
@@ -88,6 +90,12 @@ pub fn swap(run: &str, name: &str) -> Result<SwapRequest, SwapError> {
         return Err(SwapError::NotRealtime {
             run: run.into(),
             mode: reg.mode,
+        });
+    }
+    if let Some(host) = reg.plant_host {
+        return Err(SwapError::RemotePlant {
+            run: run.into(),
+            host,
         });
     }
     let Some(to) = reg.controllers.iter().position(|c| c == name) else {

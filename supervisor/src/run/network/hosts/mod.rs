@@ -43,6 +43,8 @@ pub struct HostsSpec {
 pub enum HostsError {
     #[error("--host {0}")]
     Spec(String),
+    #[error("--listen {0}")]
+    Listen(String),
     #[error("bus: {0}")]
     Bus(#[from] bus::BusError),
     #[error("no agent answers at {endpoint} (host {host}) within {timeout:?}: start `supervisor agent --listen {endpoint}` there")]
@@ -112,7 +114,7 @@ impl Hosts {
                     .into(),
             )
         })?;
-        protocol::listen_on_host(&listen).map_err(HostsError::Spec)?;
+        protocol::listen_on_host(&listen).map_err(HostsError::Listen)?;
         let mut hosts = BTreeMap::from([("supervisor".to_string(), MAIN_HOST.to_string())]);
         for r in [Role::Plant, Role::Disturbance] {
             hosts.insert(r.name(), MAIN_HOST.to_string());
@@ -443,13 +445,16 @@ impl RemoteProcess for RemoteEcu {
         let Ok(payload) = serde_json::to_vec(&req) else {
             return;
         };
-        // Fire and forget: the reply only says the agent tried.
+        // Fire and forget: the reply only says the agent tried. A callback that drops it, not
+        // the default channel: a channel dropped before the reply comes makes zenoh log an
+        // ERROR ("sending on a closed channel") in a run that went fine.
         let _ = self
             .net
             .session
             .get(agent_key(&self.host, "signal"))
             .payload(payload)
             .timeout(REQUEST_TIMEOUT)
+            .callback(|_reply| {})
             .wait();
     }
 }
