@@ -148,6 +148,11 @@ fn lockstep_with_the_controller_or_the_plant_on_the_other_host_is_byte_identical
             trace(&out) == trace(&reference),
             "{ecu} on host B: trace.csv differs from --in-process"
         );
+        let timing = std::fs::read_to_string(out.join("timing.json")).unwrap();
+        assert!(
+            timing.contains(&format!("zenoh tcp between hosts ({ecu} on {AGENT})")),
+            "timing.json names the crossing: {timing}"
+        );
         eprintln!("{ecu} on host B: {:.0} steps/s", steps_per_s(&out));
         assert_clean(&h);
     }

@@ -10,6 +10,22 @@ use crate::report::timing::{EcuReport, LinkReport, TimingReport};
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
+/// How the run's signals travel: on one host shared memory only; across hosts also zenoh, for
+/// the signals that cross (which ECU is where is in `ecus[].name`).
+fn transport(opts: &NetworkOptions) -> String {
+    const IPC: &str = "iceoryx2 ipc (shared memory + event)";
+    if opts.hosts.ecus.is_empty() {
+        return IPC.into();
+    }
+    let placed: Vec<String> = (opts.hosts.ecus.iter())
+        .map(|(ecu, endpoint)| format!("{ecu} on {endpoint}"))
+        .collect();
+    format!(
+        "{IPC} on each host, zenoh tcp between hosts ({})",
+        placed.join(", ")
+    )
+}
+
 pub(super) fn lockstep_timing(
     sc: &Scenario,
     opts: &NetworkOptions,
@@ -21,7 +37,7 @@ pub(super) fn lockstep_timing(
     let stepping_s = col.stepping_ns() as f64 * 1e-9;
     TimingReport {
         mode: "lockstep".into(),
-        transport: "iceoryx2 ipc (shared memory + event)".into(),
+        transport: transport(opts),
         wait: match opts.pin {
             Some(cpu) => format!("{} pinned:{cpu}", opts.wait),
             None => opts.wait.to_string(),
