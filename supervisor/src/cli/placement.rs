@@ -38,6 +38,15 @@ pub fn placement(sc: &Scenario, file: &Path, args: &PlacementArgs) -> Result<Hos
             bail!("--host {role} given twice ({first} and {endpoint}): an ECU runs on one host");
         }
     }
+    // The table was checked against the file's controllers; `--controller KIND` replaces them.
+    for (ecu, endpoint) in &sc.hosts.ecus {
+        if !is_ecu(ecu, &names) {
+            bail!(
+                "{file}: `hosts.{ecu}` = \"{endpoint}\": this run has no ECU {ecu} (its controllers: {}; --controller replaced the file's)",
+                names.join(", ")
+            );
+        }
+    }
     if let Some(listen) = args.listen {
         if !scenario::is_tcp_endpoint(listen) {
             bail!("--listen {listen}: `{listen}` is not an endpoint {ENDPOINT}, e.g. tcp/10.0.0.1:7447");
@@ -162,6 +171,18 @@ mod tests {
         };
         let e = err(placement(&sc, Path::new("s.toml"), &args));
         assert!(e.contains("--in-process"), "{e}");
+    }
+
+    #[test]
+    fn a_table_entry_for_a_controller_that_controller_replaced_names_the_key() {
+        let mut sc =
+            scenario("[hosts]\nlisten = \"tcp/10.0.0.1:7447\"\nga = \"tcp/10.0.0.2:7447\"\n");
+        sc.select_controller("nn-pid").unwrap();
+        let e = err(place(&sc, &[], None));
+        assert!(
+            e.starts_with("s.toml: `hosts.ga` = \"tcp/10.0.0.2:7447\": this run has no ECU ga"),
+            "{e}"
+        );
     }
 
     #[test]
