@@ -337,6 +337,33 @@ fn realtime_failover_from_a_remote_active_controller_to_a_local_standby_misses_n
 }
 
 #[test]
+fn no_agent_at_the_endpoint_is_named_and_no_step_runs() {
+    let _serial = serial();
+    let Some(h) = two_hosts("noa") else { return };
+    let out = work("noa").join("out");
+    let placed = format!("ga={AGENT}");
+    let args = [
+        "--host",
+        &placed,
+        "--listen",
+        LISTEN,
+        "--connect-timeout-ms",
+        "1000",
+    ];
+    let o = run_in_a(&h, &scenario("sc2-wind-slope.toml"), &out, &args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(&format!("no step ran (status in {}", out.display()))
+            && stderr.contains(&format!("no agent answers at {AGENT}")),
+        "{stderr}"
+    );
+    assert_clean(&h);
+}
+
+#[test]
 fn a_swap_from_another_terminal_is_refused_with_the_plant_on_the_other_host() {
     let _serial = serial();
     let Some(h) = two_hosts("swp") else { return };

@@ -275,11 +275,24 @@ pub fn network(
             if matches!(e, Interrupted | StoppedByUser) {
                 return Err(e.into());
             }
+            // Failures while the network is set up (an agent that never answers, an ECU that
+            // never connects) leave an empty trace: say so rather than point at it.
+            use network::NetworkError::{Claim, Hosts, Launch, NotConnected};
+            let kept = if matches!(e, Claim(_) | Hosts(_) | Launch(_) | NotConnected { .. }) {
+                format!(
+                    "no step ran (status in {})",
+                    out.join("status.json").display()
+                )
+            } else {
+                format!(
+                    "trace up to the failure in {}",
+                    out.join("trace.csv").display()
+                )
+            };
             return Err(e).context(format!(
-                "running {} as ECU network (run {}); trace up to the failure in {}",
+                "running {} as ECU network (run {}); {kept}",
                 sc.file.display(),
                 opts.run_id,
-                out.join("trace.csv").display()
             ));
         }
     };
