@@ -317,6 +317,32 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// The wire layout of every signal (type name, size, alignment) and the byte order. Builds
+/// whose layouts differ cannot exchange samples: across hosts the raw bytes would be misread.
+pub fn wire_layout() -> String {
+    fn one<T: ZeroCopySend>() -> String {
+        // SAFETY: type_name only returns the static string given in the derive.
+        let name = unsafe { <T as ZeroCopySend>::type_name() };
+        format!("{name}:{}:{}", size_of::<T>(), align_of::<T>())
+    }
+    let order = if cfg!(target_endian = "little") {
+        "le"
+    } else {
+        "be"
+    };
+    [
+        order.to_string(),
+        one::<Reference>(),
+        one::<Disturbance>(),
+        one::<PlantOutput>(),
+        one::<PlantEnergy>(),
+        one::<Command>(),
+        one::<RunControl>(),
+        one::<Heartbeat>(),
+    ]
+    .join(";")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -345,6 +371,14 @@ mod tests {
         assert_eq!(offset_of!(RunControl, kind), 24);
         assert_eq!(size_of::<Heartbeat>(), 32);
         assert_eq!(offset_of!(Heartbeat, state), 24);
+    }
+
+    #[test]
+    fn the_wire_layout_names_every_signal_with_its_size() {
+        let w = wire_layout();
+        assert!(w.starts_with("le;") || w.starts_with("be;"), "{w}");
+        assert!(w.contains("cosim::Command/v1:64:8"), "{w}");
+        assert_eq!(w.split(';').count(), 8, "{w}");
     }
 
     #[test]

@@ -94,12 +94,15 @@ pub fn serve(listen: &str, exe: &Path) -> Result<(), AgentError> {
         .wait()
         .map_err(z)?;
     let root = clean_up_after_dead_agents()?.join(format!("agent-{}", std::process::id()));
-    println!("agent {host}: listening on {listen}");
+    let build = protocol::build_id();
+    println!("agent {host}: listening on {listen}, build {build}");
     let mut agent = Agent {
         session: &session,
         exe,
         root,
         runs: HashMap::new(),
+        build,
+        wire: bus::wire_layout(),
     };
     while !bus::port::termination_requested() {
         match rx.recv_timeout(Duration::from_millis(5)) {
@@ -127,6 +130,9 @@ struct Agent<'a> {
     exe: &'a Path,
     root: PathBuf,
     runs: HashMap<String, RunOnHost>,
+    /// This binary's build and signal layout: a supervisor of another is refused.
+    build: String,
+    wire: String,
 }
 
 fn parse<T: serde::de::DeserializeOwned>(q: &Query) -> Result<T, String> {
@@ -174,6 +180,10 @@ impl Agent<'_> {
     }
 
     fn start(&mut self, s: &StartRequest) -> Result<u64, String> {
+        if let Some(why) = protocol::build_mismatch(s, &self.build, &self.wire) {
+            tracing::warn!(run = s.run_id, ecu = s.label, "refused: {why}");
+            return Err(why);
+        }
         let run = RunId::new(&s.run_id).map_err(|e| e.to_string())?;
         let wait = WaitStrategy::parse(&s.wait).ok_or_else(|| format!("bad wait `{}`", s.wait))?;
         let dir = self.root.join(run.as_str());

@@ -299,6 +299,8 @@ impl Hosts {
             env: cmd.env.clone(),
             cpu,
             sched: sched.cloned(),
+            build: protocol::build_id(),
+            wire: bus::wire_layout(),
         };
         let pid = self.request(&host, "start", &req).map_err(fail)? as i32;
         let remote = Arc::new(RemoteEcu {

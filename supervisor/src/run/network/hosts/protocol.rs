@@ -45,6 +45,39 @@ pub fn agent_key(host: &str, what: &str) -> String {
     }
 }
 
+/// This binary's build: the package version and, when built from a git checkout, the commit.
+pub fn build_id() -> String {
+    let version = env!("CARGO_PKG_VERSION");
+    match option_env!("COSIM_GIT_COMMIT") {
+        Some(commit) => format!("{version} ({commit})"),
+        None => version.to_string(),
+    }
+}
+
+/// Why an agent of build `own` (wire layout `own_wire`) refuses a start request, if it does:
+/// a run across hosts is only byte-identical when every host runs one build, and another wire
+/// layout would misread every sample.
+pub fn build_mismatch(req: &StartRequest, own: &str, own_wire: &str) -> Option<String> {
+    let fix = "build the same commit on every host and restart the agent";
+    if req.build.is_empty() {
+        return Some(format!(
+            "the supervisor is an older build that does not name itself (agent {own}): {fix}"
+        ));
+    }
+    if req.wire != own_wire {
+        return Some(format!(
+            "the supervisor's signals have another layout (supervisor {}, agent {own}): {fix}",
+            req.build
+        ));
+    }
+    (req.build != own).then(|| {
+        format!(
+            "the supervisor is build {}, this agent build {own}: {fix}",
+            req.build
+        )
+    })
+}
+
 /// Start one ECU of a run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StartRequest {
@@ -68,6 +101,11 @@ pub struct StartRequest {
     /// Realtime: the ECU's scheduling request, as a local ECU of that role gets it.
     #[serde(default)]
     pub sched: Option<SchedRequest>,
+    /// The supervisor's [`build_id`] and `bus::wire_layout`: the agent refuses another build.
+    #[serde(default)]
+    pub build: String,
+    #[serde(default)]
+    pub wire: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -115,5 +153,41 @@ mod tests {
         );
         assert!(listen_on_host("udp/10.0.0.2:7447").is_err());
         assert!(listen_on_host("tcp/10.0.0.2").is_err());
+    }
+
+    fn request(build: &str, wire: &str) -> StartRequest {
+        StartRequest {
+            run_id: "r".into(),
+            role_id: 0,
+            label: "plant".into(),
+            program: None,
+            args: Vec::new(),
+            config_file: "plant.json".into(),
+            config: "{}".into(),
+            wait: "block".into(),
+            connect_timeout_ms: 1000,
+            env: Vec::new(),
+            cpu: None,
+            sched: None,
+            build: build.into(),
+            wire: wire.into(),
+        }
+    }
+
+    #[test]
+    fn an_agent_refuses_another_build_or_wire_layout() {
+        let (own, wire) = (build_id(), bus::wire_layout());
+        assert_eq!(build_mismatch(&request(&own, &wire), &own, &wire), None);
+        let other = build_mismatch(&request("0.1.0 (abc)", &wire), &own, &wire).unwrap();
+        assert!(
+            other.contains("0.1.0 (abc)") && other.contains(&own),
+            "{other}"
+        );
+        assert!(other.contains("same commit"), "{other}");
+        let layout = build_mismatch(&request(&own, "le;x:1:1"), &own, &wire).unwrap();
+        assert!(layout.contains("another layout"), "{layout}");
+        // A supervisor too old to send its build is another build too.
+        let old = build_mismatch(&request("", ""), &own, &wire).unwrap();
+        assert!(old.contains("older build"), "{old}");
     }
 }
