@@ -43,6 +43,45 @@ pub const ENV_CONNECT: &str = "COSIM_ZENOH_CONNECT";
 /// The zenoh endpoint this process listens on, e.g. `tcp/10.0.0.2:0`.
 pub const ENV_LISTEN: &str = "COSIM_ZENOH_LISTEN";
 
+/// zenoh's runtime configuration (read by zenoh from this variable when a process starts it).
+pub const ENV_ZENOH_RUNTIME: &str = "ZENOH_RUNTIME";
+
+/// The runtime configuration of a run's ECUs: zenoh's five runtimes (`app`, `acc`, `tx`,
+/// `rx`, `net`) handed over to one, `net`, with two workers. By default a link's socket is
+/// watched by the runtime that opened it (`net`, or `acc` for an accepted link) while its
+/// reader task runs on `rx`: every sample crossed two thread hand-offs (and a third, a tokio
+/// worker waking another to steal) before the subscriber's callback, each a wake-up of
+/// another CPU (tens of us on this VM). With one runtime the worker that sees the socket
+/// ready runs the reader itself. Two workers: a callback blocked on a full inbox
+/// ([`Inflow`]) leaves the other to drive the sockets.
+pub const ECU_RUNTIME: &str = "(app: (handover: net), acc: (handover: net), tx: (handover: net), rx: (handover: net), net: (worker_threads: 2))";
+
+/// The [`ENV_ZENOH_RUNTIME`] an ECU of a run across hosts is started with: the starter's own
+/// if it sets one (a user's override), else [`ECU_RUNTIME`].
+pub fn ecu_runtime_env() -> (String, String) {
+    let value = std::env::var(ENV_ZENOH_RUNTIME).unwrap_or_else(|_| ECU_RUNTIME.into());
+    (ENV_ZENOH_RUNTIME.into(), value)
+}
+
+/// The SCHED_FIFO priority of this process's zenoh threads, once raised.
+static TRANSPORT_PRIORITY: OnceLock<i32> = OnceLock::new();
+
+/// Puts zenoh's threads of this ECU (every thread but the caller, the ECU's loop) under
+/// SCHED_FIFO `priority`, above every ECU of the run (`rt_sched::SchedRequest`); again in
+/// [`wait_connected`] for threads started while the links came up. Under SCHED_OTHER they
+/// waited for the realtime ECUs that spin around t_k (the plant for the command, the active
+/// controller for y(k)) to let go of both CPUs: 240 us plant -> controller on two
+/// namespace-hosts (docs/hosts.md). Nothing to do without a session across hosts.
+pub fn raise_transport_threads(run: &RunId, priority: i32) -> std::result::Result<(), String> {
+    if current(run).is_none() {
+        return Ok(());
+    }
+    let _ = TRANSPORT_PRIORITY.set(priority);
+    crate::rt_sched::set_other_threads_fifo(priority)
+        .map(|_| ())
+        .map_err(|e| format!("zenoh threads: {e}"))
+}
+
 /// Lease of every zenoh link: a peer silent this long is gone (keep-alives every lease / 4).
 pub const LEASE: Duration = Duration::from_millis(500);
 
@@ -570,6 +609,10 @@ pub fn wait_connected(run: &RunId, timeout: Duration) -> Result<()> {
             .map(|(k, _)| k.clone())
             .collect();
         if unmatched.is_empty() {
+            if let Some(&p) = TRANSPORT_PRIORITY.get() {
+                // Refused at the first call already, if at all (reported there).
+                let _ = crate::rt_sched::set_other_threads_fifo(p);
+            }
             return Ok(());
         }
         if Instant::now() > deadline || crate::port::termination_requested() {

@@ -147,7 +147,14 @@ fn realtime_setup(env: &EcuEnv) -> Result<(), String> {
     let Some(req) = crate::rt_sched::SchedRequest::from_env()? else {
         return Ok(());
     };
-    let got = crate::rt_sched::apply(&req);
+    let mut got = crate::rt_sched::apply(&req);
+    // The zenoh session is open (its threads exist): they carry what the ECU waits for.
+    #[cfg(feature = "hosts")]
+    if let Some(p) = req.transport_priority.filter(|_| got.policy == "fifo") {
+        if let Err(why) = crate::net::raise_transport_threads(&env.run, p) {
+            got.refused.push(why);
+        }
+    }
     let text = serde_json::to_string(&got).map_err(|e| e.to_string())?;
     let path = crate::rt_sched::outcome_path(&env.config);
     std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))

@@ -20,6 +20,9 @@ use std::sync::OnceLock;
 pub const ENV_SCHED: &str = "COSIM_SCHED";
 /// Comma-separated CPU numbers (optional; default: every CPU the process may use).
 pub const ENV_CPUS: &str = "COSIM_CPUS";
+/// SCHED_FIFO priority of the process's transport threads (zenoh's, in a run across hosts;
+/// optional, with `fifo` only): see [`SchedRequest::transport_priority`].
+pub const ENV_TRANSPORT_PRIORITY: &str = "COSIM_TRANSPORT_PRIORITY";
 
 /// Stack the ECU touches before START (its loops use far less; the kernel then has every page).
 const PREFAULT_STACK_BYTES: usize = 256 * 1024;
@@ -95,6 +98,11 @@ pub struct SchedRequest {
     pub priority: i32,
     /// CPUs to run on; `None`: leave the inherited set.
     pub cpus: Option<Vec<usize>>,
+    /// SCHED_FIFO priority of the threads that carry the ECU's samples between hosts (zenoh's
+    /// runtime), above every ECU of the run: they deliver what a spinning ECU waits for, and
+    /// below an ECU's priority they wait until every spinner on their CPU lets go.
+    #[serde(default)]
+    pub transport_priority: Option<i32>,
 }
 
 impl SchedRequest {
@@ -108,6 +116,9 @@ impl SchedRequest {
         if let Some(cpus) = &self.cpus {
             let list: Vec<String> = cpus.iter().map(usize::to_string).collect();
             env.push((ENV_CPUS, list.join(",")));
+        }
+        if let (SchedPolicy::Fifo, Some(p)) = (self.policy, self.transport_priority) {
+            env.push((ENV_TRANSPORT_PRIORITY, p.to_string()));
         }
         env
     }
@@ -138,7 +149,24 @@ impl SchedRequest {
             policy,
             priority,
             cpus,
+            transport_priority: None,
         })
+    }
+
+    /// Adds the transport threads' priority (`transport` = `1..99`), for a `fifo` request.
+    pub fn with_transport(mut self, transport: Option<&str>) -> Result<Self, String> {
+        let Some(text) = transport.filter(|_| self.policy == SchedPolicy::Fifo) else {
+            return Ok(self);
+        };
+        match text.trim().parse::<i32>() {
+            Ok(p) if (1..=99).contains(&p) => self.transport_priority = Some(p),
+            _ => {
+                return Err(format!(
+                    "{ENV_TRANSPORT_PRIORITY} = `{text}`: priority must be 1..=99"
+                ))
+            }
+        }
+        Ok(self)
     }
 
     /// The request in this process's environment, if any.
@@ -147,7 +175,10 @@ impl SchedRequest {
             return Ok(None);
         };
         let cpus = std::env::var(ENV_CPUS).ok();
-        Self::parse(&sched, cpus.as_deref()).map(Some)
+        let transport = std::env::var(ENV_TRANSPORT_PRIORITY).ok();
+        Self::parse(&sched, cpus.as_deref())?
+            .with_transport(transport.as_deref())
+            .map(Some)
     }
 }
 
@@ -411,6 +442,38 @@ pub fn outcome_path(config: &Path) -> PathBuf {
     p.into()
 }
 
+/// Puts every thread of this process but the calling one under SCHED_FIFO `priority` (the
+/// threads a library started, e.g. zenoh's runtime; threads they start later inherit it).
+/// Returns how many threads it set; the first refusal is an error naming the thread.
+pub fn set_other_threads_fifo(priority: i32) -> Result<usize, String> {
+    // SAFETY: gettid has no preconditions.
+    let me = unsafe { libc::gettid() };
+    let tasks = std::fs::read_dir("/proc/self/task").map_err(|e| format!("/proc/self/task: {e}"))?;
+    let mut set = 0;
+    for tid in tasks.filter_map(|t| t.ok()?.file_name().to_str()?.parse::<libc::pid_t>().ok()) {
+        if tid == me {
+            continue;
+        }
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: sched_setscheduler reads the param we own; a thread that ended meanwhile
+        // gives ESRCH, which is skipped.
+        if unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) } == 0 {
+            set += 1;
+        } else if std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH) {
+            let name = std::fs::read_to_string(format!("/proc/self/task/{tid}/comm"))
+                .unwrap_or_default();
+            return Err(format!(
+                "SCHED_FIFO priority {priority} for thread {tid} ({}): {}",
+                name.trim(),
+                errno_text()
+            ));
+        }
+    }
+    Ok(set)
+}
+
 /// True if this thread runs under a real-time policy (FIFO or RR): there `sched_yield` only
 /// lets equal priorities run, so a poll loop must sleep to let a lower-priority peer in.
 pub fn this_thread_is_realtime() -> bool {
@@ -463,10 +526,18 @@ mod tests {
             policy: SchedPolicy::Fifo,
             priority: 53,
             cpus: Some(vec![0, 1]),
+            transport_priority: Some(54),
         };
         let env = r.env();
         assert_eq!(env[0], (ENV_SCHED, "fifo:53".to_string()));
-        assert_eq!(SchedRequest::parse(&env[0].1, Some(&env[1].1)), Ok(r));
+        assert_eq!(env[2], (ENV_TRANSPORT_PRIORITY, "54".to_string()));
+        let back = SchedRequest::parse(&env[0].1, Some(&env[1].1))
+            .and_then(|b| b.with_transport(Some(&env[2].1)));
+        assert_eq!(back, Ok(r));
+        let bad = SchedRequest::parse("fifo:53", None).and_then(|b| b.with_transport(Some("0")));
+        assert!(bad.unwrap_err().contains(ENV_TRANSPORT_PRIORITY));
+        let other = SchedRequest::parse("other", None).and_then(|b| b.with_transport(Some("54")));
+        assert_eq!(other.unwrap().transport_priority, None, "fifo only");
         let other = SchedRequest::parse("other", None).unwrap();
         assert_eq!((other.policy, other.cpus), (SchedPolicy::Other, None));
         for bad in ["fifo:0", "fifo:100", "fifo", "rr:5", ""] {

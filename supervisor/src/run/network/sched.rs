@@ -3,7 +3,8 @@
 //!
 //! Priorities by role, from the `[timing] priority` base P: plant P+3 (it keeps the clock of
 //! the loop), the scenario's active controller P+2, standbys P+1, the disturbance ECU P (it
-//! publishes half a sample ahead, so it can wait). The supervisor and its recorder stay
+//! publishes half a sample ahead, so it can wait); an ECU's transport threads (zenoh's, when
+//! signals cross hosts) P+4, above them all. The supervisor and its recorder stay
 //! time-sharing: they are off the per-sample path.
 
 use super::launch::{EcuCommand, EcuProcess};
@@ -41,8 +42,15 @@ pub fn request(spec: &SchedSpec, role: Role, active: usize) -> SchedRequest {
             SchedPolicy::Other => 0,
         },
         cpus: role_cpus(&spec.cpus, role, active),
+        transport_priority: (spec.policy == SchedPolicy::Fifo)
+            .then(|| (spec.priority + TRANSPORT_OFFSET).min(MAX_PRIORITY)),
     }
 }
+
+/// The transport threads (zenoh's, in a run across hosts) run above every role: one above
+/// the plant's P+3 (`bus::rt_sched::SchedRequest::transport_priority`).
+const TRANSPORT_OFFSET: i32 = 4;
+const MAX_PRIORITY: i32 = 99;
 
 /// The CPUs a network run of `sc` pins its chain to: a lockstep run's `--pin` CPU, a realtime
 /// run's `[timing.cpus]` lists together; empty when nothing is pinned. The supervisor's helper

@@ -234,7 +234,8 @@ impl Hosts {
         self.host_of(role) != MAIN_HOST
     }
 
-    /// The environment every ECU of the run gets (its host, the placement, the endpoints).
+    /// The environment every ECU of the run gets (its host, the placement, the endpoints,
+    /// zenoh's runtime configuration).
     pub fn env_of(&self, role: Role) -> Vec<(String, String)> {
         let host = self.host_of(role).to_string();
         let on = self.endpoints.get(&host).unwrap_or(&self.listen);
@@ -244,6 +245,7 @@ impl Hosts {
             (bus::net::ENV_PLACEMENT.into(), self.net.placement.to_env()),
             (bus::net::ENV_CONNECT.into(), self.listen.clone()),
             (bus::net::ENV_LISTEN.into(), listen),
+            bus::net::ecu_runtime_env(),
         ]
     }
 
