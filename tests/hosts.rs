@@ -472,6 +472,11 @@ fn a_remote_realtime_controller_runs_with_the_scheduling_of_its_role() {
         stderr.contains("on other hosts: realtime set-up refused") && stderr.contains("[1000]"),
         "{stderr}"
     );
+    // Its zenoh threads, and the local ECUs' (the plant sends y(k) over zenoh), run above
+    // every ECU of the run: base + 4.
+    for e in ecus {
+        assert_eq!(e["sched"]["transport_priority"], 44, "{e}");
+    }
     let _ = agent.kill();
     let _ = agent.wait();
     assert_clean(&h);

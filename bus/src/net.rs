@@ -71,14 +71,14 @@ static TRANSPORT_PRIORITY: OnceLock<i32> = OnceLock::new();
 /// [`wait_connected`] for threads started while the links came up. Under SCHED_OTHER they
 /// waited for the realtime ECUs that spin around t_k (the plant for the command, the active
 /// controller for y(k)) to let go of both CPUs: 240 us plant -> controller on two
-/// namespace-hosts (docs/hosts.md). Nothing to do without a session across hosts.
-pub fn raise_transport_threads(run: &RunId, priority: i32) -> std::result::Result<(), String> {
+/// namespace-hosts (docs/hosts.md). `Ok(false)`: no session across hosts, nothing to do.
+pub fn raise_transport_threads(run: &RunId, priority: i32) -> std::result::Result<bool, String> {
     if current(run).is_none() {
-        return Ok(());
+        return Ok(false);
     }
     let _ = TRANSPORT_PRIORITY.set(priority);
     crate::rt_sched::set_other_threads_fifo(priority)
-        .map(|_| ())
+        .map(|_| true)
         .map_err(|e| format!("zenoh threads: {e}"))
 }
 

@@ -151,8 +151,10 @@ fn realtime_setup(env: &EcuEnv) -> Result<(), String> {
     // The zenoh session is open (its threads exist): they carry what the ECU waits for.
     #[cfg(feature = "hosts")]
     if let Some(p) = req.transport_priority.filter(|_| got.policy == "fifo") {
-        if let Err(why) = crate::net::raise_transport_threads(&env.run, p) {
-            got.refused.push(why);
+        match crate::net::raise_transport_threads(&env.run, p) {
+            Ok(true) => got.transport_priority = Some(p),
+            Ok(false) => {}
+            Err(why) => got.refused.push(why),
         }
     }
     let text = serde_json::to_string(&got).map_err(|e| e.to_string())?;

@@ -199,6 +199,10 @@ pub struct SchedOutcome {
     /// What the kernel refused, each with how to allow it.
     #[serde(default)]
     pub refused: Vec<String>,
+    /// SCHED_FIFO priority the process's transport threads (zenoh's) were set to, in a run
+    /// across hosts ([`SchedRequest::transport_priority`]); `None`: left as started.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transport_priority: Option<i32>,
 }
 
 fn errno_text() -> String {
@@ -421,6 +425,7 @@ pub fn observe(pid: i32) -> Option<SchedOutcome> {
         zero_wakeup_latency: false,
         cpus,
         refused: Vec::new(),
+        transport_priority: None,
     })
 }
 
@@ -448,7 +453,8 @@ pub fn outcome_path(config: &Path) -> PathBuf {
 pub fn set_other_threads_fifo(priority: i32) -> Result<usize, String> {
     // SAFETY: gettid has no preconditions.
     let me = unsafe { libc::gettid() };
-    let tasks = std::fs::read_dir("/proc/self/task").map_err(|e| format!("/proc/self/task: {e}"))?;
+    let tasks =
+        std::fs::read_dir("/proc/self/task").map_err(|e| format!("/proc/self/task: {e}"))?;
     let mut set = 0;
     for tid in tasks.filter_map(|t| t.ok()?.file_name().to_str()?.parse::<libc::pid_t>().ok()) {
         if tid == me {
@@ -462,8 +468,8 @@ pub fn set_other_threads_fifo(priority: i32) -> Result<usize, String> {
         if unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) } == 0 {
             set += 1;
         } else if std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH) {
-            let name = std::fs::read_to_string(format!("/proc/self/task/{tid}/comm"))
-                .unwrap_or_default();
+            let name =
+                std::fs::read_to_string(format!("/proc/self/task/{tid}/comm")).unwrap_or_default();
             return Err(format!(
                 "SCHED_FIFO priority {priority} for thread {tid} ({}): {}",
                 name.trim(),
