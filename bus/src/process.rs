@@ -147,9 +147,22 @@ fn realtime_setup(env: &EcuEnv) -> Result<(), String> {
     let Some(req) = crate::rt_sched::SchedRequest::from_env()? else {
         return Ok(());
     };
-    let mut got = crate::rt_sched::apply(&req);
-    // The zenoh session is open (its threads exist): they carry what the ECU waits for.
+    let got = crate::rt_sched::apply(&req);
     #[cfg(feature = "hosts")]
+    let got = raise_transport_threads(env, &req, got);
+    let text = serde_json::to_string(&got).map_err(|e| e.to_string())?;
+    let path = crate::rt_sched::outcome_path(&env.config);
+    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The zenoh session is open (its threads exist): under a FIFO policy they go above every ECU,
+/// since they carry what the ECU waits for (`net::raise_transport_threads`).
+#[cfg(feature = "hosts")]
+fn raise_transport_threads(
+    env: &EcuEnv,
+    req: &crate::rt_sched::SchedRequest,
+    mut got: crate::rt_sched::SchedOutcome,
+) -> crate::rt_sched::SchedOutcome {
     if let Some(p) = req.transport_priority.filter(|_| got.policy == "fifo") {
         match crate::net::raise_transport_threads(&env.run, p) {
             Ok(true) => got.transport_priority = Some(p),
@@ -157,9 +170,7 @@ fn realtime_setup(env: &EcuEnv) -> Result<(), String> {
             Err(why) => got.refused.push(why),
         }
     }
-    let text = serde_json::to_string(&got).map_err(|e| e.to_string())?;
-    let path = crate::rt_sched::outcome_path(&env.config);
-    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    got
 }
 
 /// The [`BusError`] in `e`'s source chain (`e` itself included), if any.
